@@ -1,0 +1,74 @@
+"""Command line: ``waterentry <command> ...`` (also ``python -m pipeline``).
+
+Each command lives in its own module under :mod:`pipeline.commands`, which
+defines ``add_arguments(parser)`` and ``run(args) -> int``. Expected errors
+(:class:`pipeline.errors.WaterEntryError`) are printed as one line, without a
+traceback, and end the process with the error's exit code (2 for bad input).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import warnings
+
+from pipeline import __version__
+from pipeline.errors import WaterEntryError
+
+# command name -> (module under pipeline.commands, one-line help)
+COMMANDS = {
+    "simulate": ("simulate", "simulate a water entry from an entry state"),
+    "synth": ("synth", "render a synthetic run folder with exact ground truth"),
+    "track": ("track", "track head, tail, CG and slope angle in a video"),
+    "entry-state": ("entry_state", "regress an on-shore track to the water-entry state"),
+    "accel": ("accel", "read, filter and summarise an accelerometer MCAP log"),
+    "validate": ("validate", "run the whole pipeline on a run folder and write the report"),
+    "sweep": ("sweep", "parametric study of initial angle of attack or pitch rate"),
+    "optimize": ("optimize", "optimal initial pitch rate for zero angle of attack (Eq. 26)"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="waterentry",
+        description="Water-entry tests of slender vehicles: from videos and an "
+                    "accelerometer log to a validated model and a report.")
+    parser.add_argument("--version", action="version", version=f"waterentry {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_) in COMMANDS.items():
+        try:
+            mod = importlib.import_module(f"pipeline.commands.{module}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"pipeline.commands.{module}":
+                continue  # command not part of this build
+            raise
+        p = sub.add_parser(name, help=help_, description=(mod.__doc__ or help_).strip())
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"waterentry: warning: {message}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "_run", None) is None:
+        parser.print_help(sys.stderr)
+        return 2
+    warnings.showwarning = _one_line_warning
+    try:
+        return int(args._run(args) or 0)
+    except WaterEntryError as exc:
+        print(f"waterentry {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"waterentry {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
