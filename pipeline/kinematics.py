@@ -17,6 +17,9 @@ References
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
 
@@ -99,3 +102,263 @@ def cg_and_slope(head_xy, tail_xy, cg_fraction: float, travel: int = 1,
     d = head - tail
     slope = slope_from_vector(d[..., 0], d[..., 1], travel=travel, unwrap=unwrap)
     return cg, slope
+
+
+# --------------------------------------------------------------------------- Eqs. 23-25
+
+#: fitted parameters, SI: Eqs. 23-25 plus the apparent head-tail distance
+PARAM_NAMES = ("X0_m", "vx_ms", "Y0_m", "vy0_ms", "theta0_rad", "omega_rads", "length_m")
+#: entry-state keys, in the order of the state covariance (``docs/entry-state.md``)
+STATE_KEYS = ("t_in_s", "x_mm", "y_mm", "vx_ms", "vy_ms", "omega_degs", "theta_deg", "alpha_deg")
+
+
+@dataclass(frozen=True)
+class BallisticFit:
+    """Least-squares fit of Eqs. 23-25 to head and tail points.
+
+    Model (SI; t on the track's clock; travel = +1 or -1; f = cg_fraction)::
+
+        X_cg(t) = X0 + travel * vx * t                  (Eq. 23)
+        Y_cg(t) = Y0 - vy0 * t - g t^2 / 2              (Eq. 24)
+        theta(t) = theta0 + omega * t                   (Eq. 25)
+        head = cg + (1 - f) * l * e(theta),  tail = cg - f * l * e(theta),
+        e(theta) = (travel * cos theta, -sin theta)
+
+    ``vx`` is the speed along the direction of travel, ``vy0`` is positive
+    downward, ``l`` the apparent head-tail distance (so that the CG is Eq. 21
+    of the measured points whatever the camera scale error).
+
+    Attributes
+    ----------
+    params : ndarray (7,)      see :data:`PARAM_NAMES`
+    cov : ndarray (7, 7)       parameter covariance, ``s^2 (J^T J)^-1``
+    sigma_m : float            residual standard deviation per coordinate [m], unweighted
+    dof : int                  4 n - 7
+    n_samples : int
+    rms_head_m, rms_tail_m : float   RMS of the point residuals [m]
+    t_s : ndarray              sample times used [s]
+    cg_fraction, travel, g_ms2 : the model's constants
+    """
+
+    params: np.ndarray
+    cov: np.ndarray
+    sigma_m: float
+    dof: int
+    n_samples: int
+    rms_head_m: float
+    rms_tail_m: float
+    t_s: np.ndarray
+    cg_fraction: float
+    travel: int
+    g_ms2: float
+
+
+def ballistic_pose(params, t, cg_fraction: float, travel: int, g_ms2: float):
+    """Head, tail and CG [m] and slope [rad] at times t from Eqs. 23-25.
+
+    Returns (head_xy, tail_xy, cg_xy, theta_rad), points of shape (..., 2).
+    """
+    x0, vx, y0, vy0, th0, om, ln = np.asarray(params, dtype=float)
+    t = np.asarray(t, dtype=float)
+    cg = np.stack([x0 + travel * vx * t,                       # Eq. 23
+                   y0 - vy0 * t - 0.5 * g_ms2 * t * t], -1)    # Eq. 24
+    th = th0 + om * t                                          # Eq. 25
+    e = np.stack([travel * np.cos(th), -np.sin(th)], -1)
+    head = cg + ((1.0 - cg_fraction) * ln) * e
+    tail = cg - (cg_fraction * ln) * e
+    return head, tail, cg, th
+
+
+def _initial_guess(t, head, tail, f, travel, g):
+    """The paper's separate straight-line fits of Eqs. 23-25 on CG and slope."""
+    cg, slope_deg = cg_and_slope(head, tail, f, travel)
+    a = np.stack([np.ones_like(t), t], 1)
+    (x0, vxs), *_ = np.linalg.lstsq(a, cg[:, 0], rcond=None)
+    (y0, mvy), *_ = np.linalg.lstsq(a, cg[:, 1] + 0.5 * g * t * t, rcond=None)
+    (th0, om), *_ = np.linalg.lstsq(a, np.radians(slope_deg), rcond=None)
+    ln = float(np.median(np.hypot(*(head - tail).T)))
+    return np.array([x0, travel * vxs, y0, -mvy, th0, om, ln])
+
+
+def fit_ballistic(t_s, head_xy_m, tail_xy_m, cg_fraction: float, travel: int,
+                  g_ms2: float, per_point_noise: bool = True,
+                  noise_passes: int = 3) -> BallisticFit:
+    """Fit Eqs. 23-25 (gravity known, no drag) to measured head and tail points.
+
+    All 4 n coordinates enter one least-squares problem (the tracker's pixel
+    noise is on the points, not on the derived CG and slope, which share it);
+    the paper's straight-line fits of CG and slope give the starting point.
+    With ``per_point_noise`` the head and the tail each get their own noise
+    level, estimated from their residuals (degrees of freedom split by the
+    leverages) and used as weights, a few passes (feasible generalised least
+    squares); otherwise all coordinates weigh the same. The parameter
+    covariance is ``s^2 (J^T W J)^-1`` with ``s^2 = RSS_w / (4 n - 7)``.
+
+    Parameters
+    ----------
+    t_s : array (n,)            sample times [s]
+    head_xy_m, tail_xy_m : array (n, 2)   nose tip and stern centre [m], y up
+    cg_fraction : float         cg_from_tail / length
+    travel : int                +1 or -1
+    g_ms2 : float               gravity [m/s^2]
+
+    Raises
+    ------
+    ValueError
+        Fewer than 3 samples, non-finite input, or a singular fit.
+    """
+    from scipy.optimize import least_squares
+
+    t = np.asarray(t_s, dtype=float)
+    head = np.asarray(head_xy_m, dtype=float)
+    tail = np.asarray(tail_xy_m, dtype=float)
+    n = t.size
+    if n < 3:
+        raise ValueError(f"{n} samples: need at least 3 (2 parameters per equation "
+                         f"of Eqs. 23-25, plus 1 for the residual)")
+    if head.shape != (n, 2) or tail.shape != (n, 2):
+        raise ValueError("head_xy_m and tail_xy_m must have shape (n, 2)")
+    if not (np.isfinite(t).all() and np.isfinite(head).all() and np.isfinite(tail).all()):
+        raise ValueError("non-finite sample times or points")
+    f, tr, g = float(cg_fraction), int(travel), float(g_ms2)
+    obs = np.concatenate([head, tail], axis=1).ravel()  # per sample: hx, hy, tx, ty
+
+    def resid(p):
+        h, tl, _, _ = ballistic_pose(p, t, f, tr, g)
+        return np.concatenate([h, tl], axis=1).ravel() - obs
+
+    def jac(p):
+        _, _, _, ln = p[0], p[1], p[2], p[6]
+        th = p[4] + p[5] * t
+        c, s = np.cos(th), np.sin(th)
+        j = np.zeros((n, 4, 7))
+        for k, lever in ((0, (1.0 - f)), (1, -f)):   # head (k=0), tail (k=1)
+            ix, iy = 2 * k, 2 * k + 1
+            j[:, ix, 0] = 1.0
+            j[:, ix, 1] = tr * t
+            j[:, iy, 2] = 1.0
+            j[:, iy, 3] = -t
+            # d/dtheta of lever*l*(tr cos, -sin) = lever*l*(-tr sin, -cos)
+            j[:, ix, 4] = -lever * ln * tr * s
+            j[:, iy, 4] = -lever * ln * c
+            j[:, ix, 5] = j[:, ix, 4] * t
+            j[:, iy, 5] = j[:, iy, 4] * t
+            j[:, ix, 6] = lever * tr * c
+            j[:, iy, 6] = -lever * s
+        return j.reshape(4 * n, 7)
+
+    p = _initial_guess(t, head, tail, f, tr, g)
+    # one weight per point type (head, tail): the nose tip and the stern face
+    # are located with different precision; the weights come from the groups'
+    # own residuals (feasible generalised least squares, a few passes).
+    group = np.tile(np.array([0, 0, 1, 1]), n)
+    w = np.ones(4 * n)
+    sig = np.ones(2)
+    for _ in range(noise_passes if per_point_noise else 1):
+        sol = least_squares(lambda q: w * resid(q), p, jac=lambda q: w[:, None] * jac(q),
+                            method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        p = sol.x
+        r = resid(p)
+        jw = w[:, None] * jac(p)
+        if not np.isfinite(jw).all() or np.linalg.cond(jw.T @ jw) > 1e14:
+            raise ValueError("singular fit: the samples do not determine Eqs. 23-25 "
+                             "(all at one time?)")
+        if not per_point_noise:
+            break
+        # leverages split the 7 parameters' share of the degrees of freedom between groups
+        q_, _ = np.linalg.qr(jw)
+        lev = np.sum(q_ * q_, axis=1)
+        for k in (0, 1):
+            m = group == k
+            dof_k = max(float(m.sum() - lev[m].sum()), 1.0)
+            sig[k] = math.sqrt(float(r[m] @ r[m]) / dof_k)
+        if sig.min() <= 0:
+            break
+        w = 1.0 / sig[group]
+    dof = 4 * n - 7
+    rw = w * r
+    jw = w[:, None] * jac(p)
+    s2 = float(rw @ rw) / dof  # ~1 after reweighting; the scale when unweighted
+    cov = s2 * np.linalg.inv(jw.T @ jw)
+    cov = 0.5 * (cov + cov.T)
+    rr = r.reshape(n, 4)
+    return BallisticFit(params=p, cov=cov, sigma_m=float(np.sqrt(np.mean(r * r) * 4 * n / dof)),
+                        dof=dof, n_samples=n,
+                        rms_head_m=float(np.sqrt(np.mean(rr[:, :2] ** 2) * 2)),
+                        rms_tail_m=float(np.sqrt(np.mean(rr[:, 2:] ** 2) * 2)),
+                        t_s=t, cg_fraction=f, travel=tr, g_ms2=g)
+
+
+def head_crossing_time(params, water_line_y_m: float, cg_fraction: float, travel: int,
+                       g_ms2: float, t_lo_s: float, t_hi_s: float) -> float | None:
+    """First time in [t_lo, t_hi] the fitted head descends through the water line.
+
+    Solves ``head_y(t) = water_line_y`` (Eqs. 23-25 for the nose tip) with a
+    grid scan for the first downward sign change and Brent's method on it.
+    Returns None if the fitted head does not reach the line in the interval.
+    """
+    from scipy.optimize import brentq
+
+    def hy(t):
+        return ballistic_pose(params, t, cg_fraction, travel, g_ms2)[0][..., 1] - water_line_y_m
+
+    grid = np.linspace(t_lo_s, t_hi_s, 401)
+    v = hy(grid)
+    idx = np.nonzero((v[:-1] > 0.0) & (v[1:] <= 0.0))[0]
+    if idx.size == 0:
+        return None
+    i = int(idx[0])
+    if v[i + 1] == 0.0:
+        return float(grid[i + 1])
+    return float(brentq(hy, grid[i], grid[i + 1], xtol=1e-15, rtol=4 * np.finfo(float).eps,
+                        maxiter=200))
+
+
+def state_at_entry(params, water_line_y_m: float, cg_fraction: float, travel: int,
+                   g_ms2: float, t_lo_s: float, t_hi_s: float) -> np.ndarray | None:
+    """Entry state vector in the order of :data:`STATE_KEYS` (project units).
+
+    t_in from :func:`head_crossing_time`; then vx, vy = vy0 + g t_in (downward
+    positive), omega, theta(t_in) (Eq. 25), alpha = theta - atan(vy / vx) in
+    the slope convention, and the CG (Eqs. 23-24) at t_in.
+    """
+    t_in = head_crossing_time(params, water_line_y_m, cg_fraction, travel, g_ms2,
+                              t_lo_s, t_hi_s)
+    if t_in is None:
+        return None
+    x0, vx, y0, vy0, th0, om, _ = np.asarray(params, dtype=float)
+    vy = vy0 + g_ms2 * t_in
+    theta = th0 + om * t_in
+    alpha = theta - math.atan2(vy, vx)
+    _, _, cg, _ = ballistic_pose(params, t_in, cg_fraction, travel, g_ms2)
+    return np.array([t_in, cg[0] * 1e3, cg[1] * 1e3, vx, vy, math.degrees(om),
+                     math.degrees(theta), math.degrees(alpha)])
+
+
+def entry_state_covariance(fit: BallisticFit, water_line_y_m: float, t_lo_s: float,
+                           t_hi_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Entry state and its covariance, propagating the fit's covariance.
+
+    The Jacobian of the state with respect to the parameters includes the
+    dependence of t_in on them (the crossing is re-solved for each perturbed
+    parameter set: central differences with steps of 1e-4 standard
+    deviations). Returns (state (8,), cov (8, 8)) in :data:`STATE_KEYS` order.
+    """
+    args = (water_line_y_m, fit.cg_fraction, fit.travel, fit.g_ms2, t_lo_s, t_hi_s)
+    s0 = state_at_entry(fit.params, *args)
+    if s0 is None:
+        raise ValueError("the fitted head does not reach the water line in reach")
+    sd = np.sqrt(np.clip(np.diag(fit.cov), 0.0, None))
+    jm = np.zeros((s0.size, fit.params.size))
+    for i in range(fit.params.size):
+        h = 1e-4 * sd[i] if sd[i] > 0 else 1e-9 * max(1.0, abs(fit.params[i]))
+        dp = np.zeros_like(fit.params)
+        dp[i] = h
+        sp = state_at_entry(fit.params + dp, *args)
+        sm = state_at_entry(fit.params - dp, *args)
+        if sp is None or sm is None:
+            raise ValueError("the water-line crossing is at the edge of reach; "
+                             "its uncertainty cannot be propagated")
+        jm[:, i] = (sp - sm) / (2 * h)
+    cov = jm @ fit.cov @ jm.T
+    return s0, 0.5 * (cov + cov.T)
