@@ -1,0 +1,170 @@
+"""Figures of the validation report (like the paper's Figs. 13-15), deterministic.
+
+Every function takes plain arrays / DataFrames / dicts (the stage layer reads
+the files) and returns a :class:`matplotlib.figure.Figure`. Figures are drawn
+under :func:`report_style`, a fixed style independent of the user's
+matplotlibrc, so two runs give identical bytes.
+
+Inputs (see :mod:`pipeline.stages` for where they come from):
+
+- ``sim``: sim.csv as a DataFrame (``t_s, x_m, y_m, theta_deg, ..., axial_g, radial_g``);
+- ``mc``: Monte Carlo band dict: ``t_s`` and, per column (``x_m``, ``y_m``,
+  ``theta_deg``, ``axial_g``, ``radial_g``), ``{col}_lo`` / ``{col}_hi``
+  arrays (2.5 / 97.5 percentiles), or None;
+- ``traj``: the comparison's trajectory results (source -> dict with
+  ``series`` in displacements from the first data sample, mm).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from typing import Mapping
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+STYLE = {
+    "figure.figsize": (7.5, 4.6),
+    "figure.dpi": 100,
+    "savefig.dpi": 110,
+    "font.family": "DejaVu Sans",
+    "font.size": 9,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "svg.hashsalt": "waterentry",
+    "svg.fonttype": "none",
+    "pdf.fonttype": 3,
+    "path.simplify": False,
+}
+COLORS = {"sim": "#c0392b", "band": "#f1948a", "track": "#1f618d", "ref": "#111111",
+          "accel": "#1e8449", "onshore": "#7d3c98"}
+SOURCE_LABEL = {"reference": "reference table", "track": "underwater camera track"}
+
+
+@contextlib.contextmanager
+def report_style():
+    """A fixed matplotlib style (defaults + STYLE), whatever the user's rc says."""
+    with matplotlib.rc_context():
+        matplotlib.rcdefaults()
+        matplotlib.rcParams.update(STYLE)
+        yield
+
+
+def _band(ax, t, lo, hi, label="simulation 95 % band (Monte Carlo)"):
+    ax.fill_between(t, lo, hi, color=COLORS["band"], alpha=0.45, lw=0, label=label)
+
+
+def trajectory_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None,
+                      onshore: Mapping | None = None):
+    """CG path in the simulation's frame (x along the travel, y up) [m], like Fig. 13.
+
+    The measured series (displacements from their first sample) are placed on
+    the simulated CG position at that sample's time, so that shapes compare.
+    The Monte Carlo band is drawn as the envelope of the sampled paths
+    (``mc['paths_x_m']``, ``mc['paths_y_m']`` thin lines) when given.
+    """
+    fig, ax = plt.subplots()
+    t = np.asarray(sim["t_s"])
+    if mc is not None and mc.get("paths_x_m") is not None:
+        px, py = np.asarray(mc["paths_x_m"]), np.asarray(mc["paths_y_m"])
+        for i in range(px.shape[0]):
+            ax.plot(px[i], py[i], color=COLORS["band"], lw=0.5, alpha=0.35,
+                    label="Monte Carlo paths (entry-state uncertainty)" if i == 0 else None)
+    ax.plot(sim["x_m"], sim["y_m"], color=COLORS["sim"], lw=1.8, label="simulation")
+    if onshore is not None:
+        ax.plot(onshore["x_m"], onshore["y_m"], ".", color=COLORS["onshore"], ms=4,
+                label="on-shore camera track (CG)")
+    marks = {"reference": ("s", COLORS["ref"]), "track": ("o", COLORS["track"])}
+    for src, res in traj.items():
+        s = res["series"]
+        t0 = s["t_s"][0]
+        x0 = float(np.interp(t0, t, sim["x_m"]))
+        y0 = float(np.interp(t0, t, sim["y_m"]))
+        m, c = marks.get(src, ("^", "#555555"))
+        ax.plot(x0 + np.asarray(s["dx_data_mm"]) / 1000.0, y0 + np.asarray(s["dy_data_mm"]) / 1000.0,
+                m, mfc="none", color=c, ms=5, label=SOURCE_LABEL.get(src, src))
+    ax.axhline(0.0, color="#2e86c1", lw=0.8, ls="--")
+    ax.set_xlabel("x along the travel from the CG at entry [m]")
+    ax.set_ylabel("y up [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title("Centre-of-gravity trajectory")
+    ax.legend(loc="upper right", fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def slope_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None, track=None):
+    """Slope angle against time [deg], like Fig. 14."""
+    fig, ax = plt.subplots()
+    if mc is not None:
+        _band(ax, mc["t_s"], mc["theta_deg_lo"], mc["theta_deg_hi"])
+    ax.plot(sim["t_s"], sim["theta_deg"], color=COLORS["sim"], lw=1.8, label="simulation")
+    if track is not None:
+        ax.plot(track["t_s"], track["slope_deg"], ".", color=COLORS["track"], ms=3, alpha=0.6,
+                label="underwater camera (all samples)")
+    if "reference" in traj:
+        s = traj["reference"]["series"]
+        ax.plot(s["t_s"], s["slope_data_deg"], "s", mfc="none", color=COLORS["ref"], ms=5,
+                label="reference table")
+    ax.set_xlabel("time from water entry [s]")
+    ax.set_ylabel("slope angle below the travel [deg]")
+    ax.set_title("Slope angle")
+    ax.legend(loc="lower right", fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def loads_figure(sim, mc: Mapping | None = None, accel=None, ref_peak: Mapping | None = None):
+    """Axial and radial specific force at the sensor [g], like Fig. 15."""
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7.5, 6.0))
+    for ax, col, name in ((axes[0], "axial_g", "axial (x, toward the nose)"),
+                          (axes[1], "radial_g", "radial (y, up in the plane of motion)")):
+        if accel is not None:
+            ax.plot(accel["t_s"], accel[col], color=COLORS["accel"], lw=0.8,
+                    label="accelerometer (CFC filtered)")
+        if mc is not None:
+            _band(ax, mc["t_s"], mc[f"{col}_lo"], mc[f"{col}_hi"])
+        ax.plot(sim["t_s"], sim[col], color=COLORS["sim"], lw=1.5, label="simulation")
+        ax.set_ylabel(f"{name} [g]")
+        if col == "radial_g" and ref_peak is not None and ref_peak.get("value_g") is not None:
+            tp = ref_peak.get("time_s")
+            if tp is not None:
+                ax.plot([tp], [ref_peak["value_g"]], "kv", ms=8, label="reference peak")
+            else:
+                ax.axhline(ref_peak["value_g"], color="k", ls=":", label="reference peak")
+        ax.legend(loc="lower right", fontsize=7)
+    t_end = float(np.asarray(sim["t_s"])[-1])
+    axes[1].set_xlim(min(-0.005, float(np.asarray(sim["t_s"])[0])), t_end)
+    axes[1].set_xlabel("time from water entry [s]")
+    axes[0].set_title("Loads at the accelerometer station")
+    fig.tight_layout()
+    return fig
+
+
+def frame_figure(images: Mapping[str, np.ndarray]):
+    """One frame per camera with the detected head, tail and CG drawn (RGB arrays)."""
+    n = max(len(images), 1)
+    fig, axes = plt.subplots(1, n, figsize=(3.8 * n, 4.0), squeeze=False)
+    for ax, (name, img) in zip(axes[0], images.items()):
+        ax.imshow(img, interpolation="nearest")
+        ax.set_title(f"{name} camera: detected head, tail and CG", fontsize=8)
+        ax.set_axis_off()
+    fig.tight_layout()
+    return fig
+
+
+def text_page(title: str, lines: list[str], mono: bool = False):
+    """A PDF page of plain text (A4 portrait-ish)."""
+    fig = plt.figure(figsize=(8.27, 11.69))
+    fig.text(0.07, 0.95, title, fontsize=14, weight="bold", va="top")
+    y = 0.91
+    for line in lines:
+        fig.text(0.07, y, line, fontsize=7.5 if mono else 8.5, va="top",
+                 family="DejaVu Sans Mono" if mono else "DejaVu Sans")
+        y -= 0.016 if mono else 0.019
+        if y < 0.04:
+            break
+    return fig

@@ -1,0 +1,127 @@
+"""Report writers: self-contained HTML, multi-page PDF, byte-identical output.
+
+The context is a hand-made fixture (analytic curves), so the writers are
+tested without the rest of the pipeline; the end-to-end test is in
+tests/test_validate_e2e.py.
+"""
+
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pipeline import compare
+from pipeline.report import writer
+
+T = np.linspace(0.0, 0.15, 301)
+
+
+def _ctx(synthetic=True, frames=True):
+    sim = pd.DataFrame({"t_s": T, "x_m": 20 * T, "y_m": -15 * T, "theta_deg": 60 + 200 * T,
+                        "alpha_deg": 18 - 50 * T, "omega_degs": 200.0 + 0 * T, "u_ms": 25 + 0 * T,
+                        "w_ms": 0 * T, "immersed_m": np.minimum(25 * T, 2.0),
+                        "axial_g": -5 * np.exp(-((T - 0.05) / 0.02) ** 2),
+                        "radial_g": -25 * np.exp(-((T - 0.065) / 0.015) ** 2)})
+    td = np.arange(0.02, 0.105, 0.005)
+    ref = compare.compare_trajectory(T, sim.x_m, sim.y_m, sim.theta_deg, td,
+                                     1600 - 20000 * (td - 0.02), 1500 - 15000 * (td - 0.02) + 5 * (td > 0.05),
+                                     60 + 200 * td + 2.0, travel=-1)
+    comp = {
+        "trajectory": {"reference": ref},
+        "peaks": {"reference": {"radial": compare.compare_peak(-25.0, 0.065, -25.0, 0.07)}},
+        "simulated_peaks": {"radial": {"value_g": -25.0, "time_s": 0.065}},
+        "entry_state": compare.compare_entry_state({"vx_ms": 21.6, "vx_ms_std": 0.1},
+                                                   {"vx_ms": 21.7}),
+        "vv20": {"reference.radial_peak_g": {"E": 0.0, "u_num": 0.001, "u_input": 0.5, "u_D": 0.0,
+                                             "u_val": 0.5, "within": True}},
+        "mc": {"n": 3, "seed": 1},
+    }
+    comp["verdict"] = compare.evaluate_tolerances(comp, {"slope_rms_deg": 4.0, "cg_rms_mm": 1.0})
+    mc = {"t_s": T}
+    for c in ("x_m", "y_m", "theta_deg", "axial_g", "radial_g"):
+        mc[f"{c}_lo"] = sim[c] - 1
+        mc[f"{c}_hi"] = sim[c] + 1
+    mc["paths_x_m"] = np.stack([sim.x_m * s for s in (0.98, 1.02)])
+    mc["paths_y_m"] = np.stack([sim.y_m * s for s in (0.98, 1.02)])
+    img = np.zeros((40, 60, 3), np.uint8)
+    img[10:30, 20:40] = 200
+    return {
+        "run": {"name": "fixture-run", "description": "hand-made context", "synthetic": synthetic},
+        "provenance": {"package_version": "0.1.0", "code_version": "abc",
+                       "inputs": [{"file": "run.toml", "sha256": "0" * 64, "bytes": 10}],
+                       "config_text": "[run]\nname = \"fixture-run\"\n"},
+        "entry_state": {"note": "measured from the on-shore track", "measured":
+                        {"vx_ms": 21.6, "vx_ms_std": 0.1}, "published": {"vx_ms": 21.7}},
+        "comparison": comp, "sim": sim, "mc": mc, "track_underwater": None, "onshore_cg": None,
+        "accel": None, "ref_peak": {"value_g": -25.0, "time_s": 0.07},
+        "frames": {"onshore": img, "underwater": img} if frames else {},
+        "assumptions": ["Planar rigid body.", "Added mass by strips."],
+    }
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    d = tmp_path_factory.mktemp("report")
+    mp = pytest.MonkeyPatch()
+    mp.delenv("SOURCE_DATE_EPOCH", raising=False)
+    writer.write_report(_ctx(), d / "r.html", d / "r.pdf")
+    mp.undo()
+    return d
+
+
+def test_html_self_contained_and_contents(written):
+    text = (written / "r.html").read_text(encoding="utf-8")
+    # no external resources or scripts: every src is inline data, no link/script tags
+    assert "<script" not in text.lower()
+    assert "<link" not in text.lower()
+    assert not re.search(r"(src|href)\s*=\s*\"(?!data:)", text)
+    assert "http" not in text
+    assert text.count("data:image/png;base64,") == 4  # trajectory, slope, loads, frames
+    for s in ("fixture-run", "Synthetic data", "Verdict: FAIL", "21.6000 ± 0.1000", "V&amp;V 20",
+              "Added mass by strips.", "reference.cg_rms_mm"):
+        assert s in text, s
+
+
+def test_pdf_pages_and_metadata(written, tmp_path, monkeypatch):
+    data = (written / "r.pdf").read_bytes()
+    assert data.startswith(b"%PDF")
+    # summary, 4 figures, tables, assumptions, provenance
+    assert len(re.findall(rb"/Type /Page\b", data)) == 8
+    assert b"/CreationDate" not in data
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    writer.write_report(_ctx(), tmp_path / "r.html", tmp_path / "r2.pdf")
+    assert b"/CreationDate (D:20231114221320Z)" in (tmp_path / "r2.pdf").read_bytes()
+
+
+def test_byte_identical_twice(written, tmp_path, monkeypatch):
+    monkeypatch.delenv("SOURCE_DATE_EPOCH", raising=False)
+    writer.write_report(_ctx(), tmp_path / "report.html", tmp_path / "report.pdf")
+    assert (tmp_path / "report.html").read_bytes() == (written / "r.html").read_bytes()
+    assert (tmp_path / "report.pdf").read_bytes() == (written / "r.pdf").read_bytes()
+
+
+def test_no_synthetic_note_and_no_frames(tmp_path):
+    writer.write_report(_ctx(synthetic=False, frames=False), tmp_path / "r.html",
+                        tmp_path / "r.pdf")
+    text = (tmp_path / "r.html").read_text(encoding="utf-8")
+    assert "Synthetic data" not in text
+    assert "No camera frame" in text
+
+
+def test_failed_write_leaves_previous_report(written, tmp_path):
+    import shutil
+    for n in ("r.html", "r.pdf"):
+        shutil.copy(written / n, tmp_path / n)
+    before = (tmp_path / "r.html").read_bytes(), (tmp_path / "r.pdf").read_bytes()
+    bad = _ctx()
+    del bad["provenance"]["config_text"]  # the HTML rendering fails half-way
+    with pytest.raises(KeyError):
+        writer.write_report(bad, tmp_path / "r.html", tmp_path / "r.pdf")
+    assert ((tmp_path / "r.html").read_bytes(), (tmp_path / "r.pdf").read_bytes()) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.html", "r.pdf"]
+
+
+def test_fmt():
+    assert writer.fmt(None) == "-" and writer.fmt(float("nan")) == "-"
+    assert writer.fmt(3.14159, 2) == "3.14" and writer.fmt(7) == "7"
