@@ -96,3 +96,74 @@ class Shape:
         if self._x is None:
             return R_MAX_M * self.length_m / PAPER_LENGTH_M
         return float(self._r.max())
+
+    @property
+    def breakpoints_m(self) -> np.ndarray:
+        """Stations [m from the tail] where R(x) or its slope may jump.
+
+        Quadrature and the immersion tables place nodes on them so that every
+        sub-interval holds a smooth piece of the contour.
+        """
+        if self._x is None:
+            k = self.length_m / PAPER_LENGTH_M
+            return np.array([0.0, X_CONE_END_M * k, X_OGIVE_M * k, self.length_m])
+        return self._x.copy()
+
+    def _quad(self, f, n_gauss: int = 8) -> float:
+        """Integral of f(x) over the body by Gauss-Legendre on each smooth piece."""
+        xg, wg = np.polynomial.legendre.leggauss(n_gauss)
+        bp = self.breakpoints_m
+        total = 0.0
+        for a, b in zip(bp[:-1], bp[1:]):
+            # 32 panels per piece: the ogive's sqrt is smooth but steep near the tip
+            edges = np.linspace(a, b, 33)
+            lo, hi = edges[:-1, None], edges[1:, None]
+            x = 0.5 * (hi + lo) + 0.5 * (hi - lo) * xg[None, :]
+            total += float(np.sum(0.5 * (hi - lo) * wg[None, :] * f(x)))
+        return total
+
+    @property
+    def volume_m3(self) -> float:
+        """Displaced volume V = pi * int R^2 dx [m^3] (Eq. 2)."""
+        return np.pi * self._quad(lambda x: self.radius(x) ** 2)
+
+    @property
+    def centroid_from_tail_m(self) -> float:
+        """Centroid of the volume [m from the tail] (Eq. 3 for a uniform body)."""
+        return np.pi * self._quad(lambda x: self.radius(x) ** 2 * x) / self.volume_m3
+
+    @property
+    def lateral_area_m2(self) -> float:
+        """Lateral (wetted) surface S0 = 2 pi * int R dx [m^2] (Eq. 17; slender-body
+        approximation that neglects the slope of the contour, and the stern face)."""
+        return 2.0 * np.pi * self._quad(lambda x: self.radius(x))
+
+    @property
+    def planform_area_m2(self) -> float:
+        """Projected side area int 2R dx [m^2] (reference of the crossflow drag)."""
+        return 2.0 * self._quad(lambda x: self.radius(x))
+
+
+def uniform_mass_properties(shape: Shape, density_kgm3: float) -> tuple[float, float, float]:
+    """Mass, CG and pitch inertia of a body of uniform density (Eqs. 2, 3, 20).
+
+    Eq. 20 is written with the water density rho_0; the inertia of the body
+    needs the body's own density (erratum 3 of docs/model.md). Each section is
+    a thin disc: dJ = rho pi R^2 (R^2/4 + (x - x_cg)^2) dx.
+
+    Parameters
+    ----------
+    shape : Shape
+    density_kgm3 : float   body density [kg/m^3]
+
+    Returns
+    -------
+    (mass [kg], cg [m from the tail], pitch inertia about the CG [kg m^2])
+    """
+    if not density_kgm3 > 0:
+        raise ValueError(f"density must be > 0, got {density_kgm3!r}")
+    m = density_kgm3 * shape.volume_m3                          # Eq. 2
+    x0 = shape.centroid_from_tail_m                             # Eq. 3
+    j = density_kgm3 * np.pi * shape._quad(                     # Eq. 20 (body density)
+        lambda x: shape.radius(x) ** 2 * (0.25 * shape.radius(x) ** 2 + (x - x0) ** 2))
+    return float(m), float(x0), float(j)
