@@ -362,3 +362,149 @@ def entry_state_covariance(fit: BallisticFit, water_line_y_m: float, t_lo_s: flo
         jm[:, i] = (sp - sm) / (2 * h)
     cov = jm @ fit.cov @ jm.T
     return s0, 0.5 * (cov + cov.T)
+
+
+# --------------------------------------------------------------------------- track -> state
+
+#: track columns the entry state needs (``docs/formats.md``)
+TRACK_COLUMNS = ("t_s", "frame", "head_x_mm", "head_y_mm", "tail_x_mm", "tail_y_mm", "ok")
+
+
+def select_samples(frame, ok, sample_every: int, all_frames: bool) -> tuple[np.ndarray, str, int]:
+    """Which track rows the regression uses.
+
+    Default, as the paper: every ``sample_every``-th video frame counted from
+    the track's first frame (a track already sampled that sparsely is used as
+    it is); ``all_frames``: every ``ok`` frame. Returns (mask, sampling name,
+    frame step between the samples).
+    """
+    frame = np.asarray(frame, dtype=np.int64)
+    ok = np.asarray(ok, dtype=bool)
+    if all_frames or sample_every <= 1:
+        step = int(np.median(np.diff(frame))) if frame.size > 1 else 1
+        return ok.copy(), "all_frames", max(step, 1)
+    step = int(np.median(np.diff(frame))) if frame.size > 1 else sample_every
+    if step >= sample_every:
+        return ok.copy(), "paper", step
+    return ok & ((frame - frame[0]) % sample_every == 0), "paper", int(sample_every)
+
+
+def entry_state_from_track(t_s, frame, head_xy_mm, tail_xy_mm, ok, *, water_line_y_mm: float,
+                           travel: int, sample_every: int, length_m: float,
+                           cg_from_tail_m: float, g_ms2: float, all_frames: bool = False,
+                           source: str = "track", reach_intervals: float = 2.0) -> dict:
+    """Entry state with uncertainties from an on-shore track (Eqs. 21-25).
+
+    Steps: select the samples (:func:`select_samples`), keep those whose head
+    is above the water line, fit Eqs. 23-25 (:func:`fit_ballistic`), find the
+    moment the fitted head reaches the water line, drop samples after it and
+    refit until the set is stable, then propagate the fit's covariance to the
+    state (:func:`entry_state_covariance`). The crossing must lie within the
+    samples' span plus ``reach_intervals`` sample intervals after the last.
+
+    Parameters
+    ----------
+    t_s, frame : array (n,)            time [s] and video frame of each row
+    head_xy_mm, tail_xy_mm : (n, 2)    points in the camera's world frame [mm]
+    ok : array (n,) of bool            the tracker's verdict per row
+    water_line_y_mm, travel, sample_every : the camera's [camera.onshore] keys
+    length_m, cg_from_tail_m : the vehicle
+    g_ms2 : gravity [m/s^2]
+    source : name used in error messages (the track file)
+
+    Returns
+    -------
+    dict
+        ``t_in_s, x_mm, y_mm, vx_ms, vy_ms, omega_degs, theta_deg, alpha_deg``,
+        each followed by ``*_std``; ``n_samples``, residual RMS, the sampling,
+        the state covariance ``cov`` and the parameter covariance ``param_cov``.
+
+    Raises
+    ------
+    InputError
+        NaN in an ok row, too few samples, no sample above the water line, or
+        no crossing of the water line within reach.
+    """
+    from pipeline.errors import InputError
+
+    t = np.asarray(t_s, dtype=float)
+    fr = np.asarray(frame)
+    head = np.asarray(head_xy_mm, dtype=float) * 1e-3
+    tail = np.asarray(tail_xy_mm, dtype=float) * 1e-3
+    ok = np.asarray(ok, dtype=bool)
+    wl = float(water_line_y_mm) * 1e-3
+    f = float(cg_from_tail_m) / float(length_m)
+    if t.size == 0:
+        raise InputError(f"{source}: the track has no rows")
+    vals = np.column_stack([t, head, tail])
+    bad = ok & ~np.isfinite(vals).all(axis=1)
+    if bad.any():
+        rows = np.nonzero(bad)[0]
+        raise InputError(f"{source}: {rows.size} ok rows hold NaN or infinite values "
+                         f"(first at frame {fr[rows[0]]})")
+    if not np.isfinite(fr.astype(float)).all():
+        raise InputError(f"{source}: NaN in the frame column")
+    fr = fr.astype(np.int64)
+    if np.any(np.diff(fr) <= 0) or np.any(np.diff(t) <= 0):
+        raise InputError(f"{source}: frames and times must increase from row to row")
+    sel, sampling, step = select_samples(fr, ok, int(sample_every), all_frames)
+    n_ok = int(ok.sum())
+    air = sel & (head[:, 1] > wl)
+    how = "ok" if sampling == "all_frames" else f"ok, every {step} frames"
+    if sel.any() and not air.any():
+        raise InputError(f"{source}: all {int(sel.sum())} selected samples ({how}) are at or "
+                         f"below the water line y = {water_line_y_mm:g} mm: no air "
+                         f"trajectory before the crossing")
+    use = air.copy()
+    if use.sum() < 3:
+        hint = " (try --all-frames)" if sampling == "paper" and n_ok >= 3 else ""
+        raise InputError(f"{source}: {int(use.sum())} usable samples ({how}, head above the "
+                         f"water line), need at least 3 for the 2 parameters per equation of "
+                         f"Eqs. 23-25 plus a residual{hint}")
+    for _ in range(5):
+        tu = t[use]
+        dt = float(np.median(np.diff(tu)))
+        t_lo, t_hi = float(tu[0]), float(tu[-1] + reach_intervals * dt)
+        try:
+            fit = fit_ballistic(tu, head[use], tail[use], f, travel, g_ms2)
+        except ValueError as exc:
+            raise InputError(f"{source}: {exc}") from None
+        t_in = head_crossing_time(fit.params, wl, f, travel, g_ms2, t_lo, t_hi)
+        if t_in is None:
+            hy = ballistic_pose(fit.params, tu[-1], f, travel, g_ms2)[0][1] * 1e3
+            raise InputError(f"{source}: the fitted head does not reach the water line "
+                             f"y = {water_line_y_mm:g} mm within reach (t <= {t_hi:.4f} s, "
+                             f"{reach_intervals:g} sample intervals after the last sample; "
+                             f"head at y = {hy:.1f} mm then)")
+        keep = use & (t <= t_in)
+        if np.array_equal(keep, use):
+            break
+        if keep.sum() < 3:
+            raise InputError(f"{source}: only {int(keep.sum())} samples before the fitted "
+                             f"water-line crossing at t = {t_in:.4f} s, need at least 3")
+        use = keep
+    try:
+        state, cov = entry_state_covariance(fit, wl, t_lo, t_hi)
+    except ValueError as exc:
+        raise InputError(f"{source}: {exc}") from None
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    out: dict = {}
+    for k, v, s in zip(STATE_KEYS, state, sd):
+        out[k] = float(v)
+        out[f"{k}_std"] = float(s)
+    out.update({
+        "n_samples": int(fit.n_samples),
+        "residual_rms_mm": fit.sigma_m * 1e3,
+        "residual_rms_head_mm": fit.rms_head_m * 1e3,
+        "residual_rms_tail_mm": fit.rms_tail_m * 1e3,
+        "sampling": sampling,
+        "sample_every": int(step),
+        "t_first_s": float(fit.t_s[0]),
+        "t_last_s": float(fit.t_s[-1]),
+        "length_fit_mm": float(fit.params[6] * 1e3),
+        "g_ms2": float(g_ms2),
+        "cov": {"keys": list(STATE_KEYS), "matrix": cov.tolist()},
+        "param_cov": {"keys": list(PARAM_NAMES), "values": fit.params.tolist(),
+                      "matrix": fit.cov.tolist()},
+    })
+    return out

@@ -48,3 +48,170 @@ def test_single_pose_scalar_and_bad_args():
         cg_and_slope([1.0, 0.0], [0.0, 0.0], 0.5, 0)
     with pytest.raises(ValueError, match="cg_fraction"):
         cg_and_slope([1.0, 0.0], [0.0, 0.0], 1.5, 1)
+
+
+# ----------------------------------------------------------------- Eqs. 23-25 regression
+import math  # noqa: E402
+
+from pipeline.errors import InputError  # noqa: E402
+from pipeline.kinematics import (  # noqa: E402
+    STATE_KEYS, ballistic_pose, entry_state_from_track, fit_ballistic, state_at_entry)
+
+L_M, CG_M, G = 2.0, 1.08, 9.81
+F = CG_M / L_M
+# the paper's published entry state (Model verification section)
+VX, VY, OMEGA_DEGS, THETA_DEG = 21.7, 19.48, 25.43, 59.93
+WL_MM = 0.0
+
+
+def truth_params(travel=1):
+    """Exact ballistic parameters with t = 0 at the moment the nose reaches y = 0."""
+    th = math.radians(THETA_DEG)
+    e = np.array([travel * math.cos(th), -math.sin(th)])
+    cg = np.array([0.3, WL_MM * 1e-3]) - (L_M - CG_M) * e
+    return np.array([cg[0], VX, cg[1], VY, th, math.radians(OMEGA_DEGS), L_M])
+
+
+def synthetic_track(seed, travel=1, sigma_mm=2.0, head_sigma_mult=1.0, t0=-0.5, t1=0.03,
+                    fps=1000.0):
+    """Exact ballistic kinematics sampled at every video frame, iid noise on the points.
+
+    2 mm = 0.5 px at 4 mm/px (an on-shore camera of the synthetic runs).
+    """
+    rng = np.random.default_rng(seed)
+    p = truth_params(travel)
+    frame = np.arange(round(t0 * fps), round(t1 * fps) + 1) - round(t0 * fps)
+    t = t0 + frame / fps
+    h, tl, _, _ = ballistic_pose(p, t, F, travel, G)
+    h = h * 1e3 + rng.normal(0.0, sigma_mm * head_sigma_mult, h.shape)
+    tl = tl * 1e3 + rng.normal(0.0, sigma_mm, tl.shape)
+    ok = np.ones(t.size, bool)
+    truth = state_at_entry(p, WL_MM * 1e-3, F, travel, G, -0.1, 0.1)
+    return t, frame, h, tl, ok, truth
+
+
+def state(track, travel=1, sample_every=50, **kw):
+    t, frame, h, tl, ok, _ = track
+    return entry_state_from_track(t, frame, h, tl, ok, water_line_y_mm=WL_MM, travel=travel,
+                                  sample_every=sample_every, length_m=L_M,
+                                  cg_from_tail_m=CG_M, g_ms2=G, **kw)
+
+
+def test_truth_is_the_published_state():
+    truth = synthetic_track(0)[-1]
+    # oracle: the paper's entry state, t_in = 0 by construction, alpha = 59.93 - atan(19.48/21.7)
+    np.testing.assert_allclose(truth[[0, 3, 4, 5, 6]], [0.0, VX, VY, OMEGA_DEGS, THETA_DEG],
+                               atol=1e-12)
+    assert truth[7] == pytest.approx(THETA_DEG - math.degrees(math.atan(VY / VX)), abs=1e-12)
+
+
+@pytest.mark.parametrize("travel", [1, -1])
+def test_noiseless_recovers_truth(travel):
+    # oracle: exact ballistic kinematics; tolerance: round-off of the least squares
+    tr = synthetic_track(0, travel=travel, sigma_mm=0.0)
+    out = state(tr, travel=travel)
+    truth = tr[-1]
+    got = np.array([out[k] for k in STATE_KEYS])
+    np.testing.assert_allclose(got, truth, rtol=0, atol=1e-6)
+    assert out["sampling"] == "paper" and out["sample_every"] == 50
+    assert out["n_samples"] == 10  # t = -0.5, -0.45, ..., -0.05 s; at t = 0 the head is ON the line
+    assert out["length_fit_mm"] == pytest.approx(2000.0, abs=1e-6)
+
+
+def _errors(n_seeds, **kw):
+    travel = kw.pop("travel", 1)
+    sample_every = kw.pop("sample_every", 50)
+    errs, sds = [], []
+    for seed in range(n_seeds):
+        tr = synthetic_track(seed, travel=travel, **kw)
+        out = state(tr, travel=travel, sample_every=sample_every)
+        errs.append([out[k] - v for k, v in zip(STATE_KEYS, tr[-1])])
+        sds.append([out[f"{k}_std"] for k in STATE_KEYS])
+    return np.array(errs), np.array(sds)
+
+
+def test_accuracy_paper_sampling():
+    # targets of the entry-state issue, paper sampling (every 50 frames at 1000 fps),
+    # 0.5 px noise at 4 mm/px: the worst of 200 seeds must meet them
+    err, _ = _errors(200)
+    speed_true = math.hypot(VX, VY)
+    k = {key: i for i, key in enumerate(STATE_KEYS)}
+    speed = np.hypot(VX + err[:, k["vx_ms"]], VY + err[:, k["vy_ms"]])
+    assert np.max(np.abs(speed - speed_true)) / speed_true < 0.005
+    assert np.max(np.abs(err[:, k["theta_deg"]])) < 0.2
+    assert np.max(np.abs(err[:, k["omega_degs"]])) < 2.0
+    assert np.max(np.abs(err[:, k["t_in_s"]])) < 1e-3
+
+
+@pytest.mark.parametrize("case", [dict(), dict(travel=-1), dict(head_sigma_mult=3.0)],
+                         ids=["equal-noise", "travel-1", "head-3x-noisier"])
+def test_reported_std_is_honest(case):
+    # oracle: the truth of 200 seeded tracks. |error| < 2 std should hold in ~95 % of
+    # cases (t distribution with 37 dof: 94.7 %); 200 seeds give +-1.6 % sampling scatter,
+    # so each key must land in [0.90, 0.99], and the RMS error must match the mean std.
+    err, sd = _errors(200, **case)
+    cover = np.mean(np.abs(err) < 2 * sd, axis=0)
+    ratio = np.sqrt(np.mean(err**2, axis=0)) / np.mean(sd, axis=0)
+    for key, c, r in zip(STATE_KEYS, cover, ratio):
+        assert 0.90 <= c <= 0.99, f"{key}: coverage {c:.3f}"
+        assert 0.8 <= r <= 1.25, f"{key}: rms error / std = {r:.2f}"
+
+
+def test_all_frames_is_more_precise():
+    tr = synthetic_track(3, t0=-0.3)
+    sparse, dense = state(tr), state(tr, all_frames=True)
+    assert dense["sampling"] == "all_frames" and dense["n_samples"] == 300
+    assert sparse["n_samples"] == 6
+    for k in ("t_in_s", "vx_ms", "theta_deg", "omega_degs"):
+        assert dense[f"{k}_std"] < 0.5 * sparse[f"{k}_std"]
+
+
+def test_samples_after_entry_are_not_fitted():
+    # after entry a tracker may report the visible end of the body at the water line;
+    # those rows (head pinned 1 mm above the line) must be dropped by the t <= t_in refit
+    t, frame, h, tl, ok, truth = synthetic_track(5, sigma_mm=0.0, t1=0.2)
+    after = t > 0
+    h[after, 1] = WL_MM + 1.0
+    out = state((t, frame, h, tl, ok, truth))
+    assert out["t_last_s"] <= 0.0
+    assert out["t_in_s"] == pytest.approx(0.0, abs=1e-9)
+    assert out["vy_ms"] == pytest.approx(VY, abs=1e-6)
+
+
+def test_covariance_blocks_are_consistent():
+    out = state(synthetic_track(7))
+    c = np.array(out["cov"]["matrix"])
+    assert out["cov"]["keys"] == list(STATE_KEYS)
+    np.testing.assert_allclose(np.sqrt(np.diag(c)), [out[f"{k}_std"] for k in STATE_KEYS],
+                               rtol=1e-12)
+    np.testing.assert_allclose(c, c.T, rtol=0, atol=0)
+    assert np.linalg.eigvalsh(c).min() > -1e-9 * np.abs(c).max()
+    assert np.array(out["param_cov"]["matrix"]).shape == (7, 7)
+
+
+def test_bad_inputs():
+    tr = list(synthetic_track(1))
+    # fewer samples than parameters
+    with pytest.raises(InputError, match=r"2 usable samples .* need at least 3.*--all-frames"):
+        state(synthetic_track(1, t0=-0.06))
+    # all samples after the water line
+    t, frame, h, tl, ok, truth = synthetic_track(1, t0=0.01, t1=0.2)
+    with pytest.raises(InputError, match="at or below the water line"):
+        state((t, frame, h, tl, ok, truth))
+    # all before, crossing out of reach
+    with pytest.raises(InputError, match="does not reach the water line .* within reach"):
+        state(synthetic_track(1, t1=-0.3))
+    # NaN rows marked ok
+    h = tr[2].copy()
+    h[100, 0] = np.nan
+    with pytest.raises(InputError, match="1 ok rows hold NaN .*frame 100"):
+        state((tr[0], tr[1], h, tr[3], tr[4], tr[5]))
+    # the same NaN row not ok is fine
+    ok = tr[4].copy()
+    ok[100] = False
+    assert state((tr[0], tr[1], h, tr[3], ok, tr[5]))["n_samples"] == 10
+
+
+def test_fit_needs_three_samples():
+    with pytest.raises(ValueError, match="need at least 3"):
+        fit_ballistic([0.0, 0.1], np.zeros((2, 2)), np.ones((2, 2)), 0.5, 1, 9.81)
