@@ -37,6 +37,10 @@ class _Numpy:
         return np.moveaxis(tables.slope(x), -1, 0)
 
     @staticmethod
+    def section_r2(tables, x):
+        return tables.section_r2(x)
+
+    @staticmethod
     def lookup(table, speed, alpha):
         return table.lookup(speed, alpha)
 
@@ -77,6 +81,10 @@ class _Python:
     @staticmethod
     def slopes(tables, x):
         return tables.slope_scalar(x)
+
+    @staticmethod
+    def section_r2(tables, x):
+        return tables.section_r2_scalar(x)
 
     @staticmethod
     def lookup(table, speed, alpha):

@@ -87,9 +87,15 @@ class Body:
     g_ms2: float = 9.81
 
     def __post_init__(self):
+        for name in ("length_m", "mass_kg", "cg_from_tail_m", "pitch_inertia_kgm2",
+                     "water_density_kgm3", "g_ms2"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise ValueError(f"{name} must be a number, got {v!r}")
+            object.__setattr__(self, name, float(v))
         for name in ("length_m", "mass_kg", "pitch_inertia_kgm2", "water_density_kgm3"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
         if not (math.isfinite(self.g_ms2) and self.g_ms2 >= 0):
             raise ValueError(f"g_ms2 must be a finite number >= 0, got {self.g_ms2!r}")
@@ -138,8 +144,10 @@ class EntryState:
     def __post_init__(self):
         for name in ("vx_ms", "vy_ms", "theta_rad", "omega_rads", "x_m", "y_m", "nose_height_m"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+            if isinstance(v, bool) or not (isinstance(v, (int, float, np.floating, np.integer))
+                                           and math.isfinite(v)):
                 raise ValueError(f"{name} must be a finite number, got {v!r}")
+            object.__setattr__(self, name, float(v))        # plain floats: the fast path
 
     @classmethod
     def from_speed(cls, speed_ms: float, theta_rad: float, alpha_rad: float,
@@ -184,7 +192,12 @@ class HydroModel:
     table : a viscous-only :class:`CoefficientTable` for ``viscous="table"``
         (default: :func:`pipeline.model.hydro.default_coefficient_table`).
     eta_cdc, cd0 : crossflow and axial drag constants of the strip model.
-    overturn_alpha_deg : |alpha| at which a case counts as overturned.
+    overturn : criterion of the overturn event (docs/model.md): "slope"
+        (default: the slope leaves the open interval ``overturn_slope_deg``,
+        (0, 90) deg: the nose rises above the horizontal or pitches past the
+        vertical; the paper's "slope angle exceeded the threshold", and the
+        definition of the parametric studies) or "alpha" (|alpha| reaches
+        ``overturn_alpha_deg``: the body moves broadside or tail first).
     added_mass : False switches every added-mass term off (tests).
     """
 
@@ -193,6 +206,8 @@ class HydroModel:
     table: CoefficientTable | None = None
     eta_cdc: float = ETA_CDC
     cd0: float = AXIAL_CD0
+    overturn: str = "slope"
+    overturn_slope_deg: tuple = (0.0, 90.0)
     overturn_alpha_deg: float = 90.0
     added_mass: bool = True
 
@@ -204,6 +219,12 @@ class HydroModel:
         if self.table is not None and not self.table.viscous_only:
             raise ValueError("the coefficient table holds total steady loads; the dynamics "
                              "needs viscous parts only (subtract the potential part first)")
+        if self.overturn not in ("slope", "alpha"):
+            raise ValueError(f"overturn must be 'slope' or 'alpha', got {self.overturn!r}")
+        lo, hi = self.overturn_slope_deg
+        if not lo < hi:
+            raise ValueError(f"overturn_slope_deg must be (low, high) with low < high, got "
+                             f"{self.overturn_slope_deg!r}")
         if not 0 < self.overturn_alpha_deg <= 180:
             raise ValueError(f"overturn_alpha_deg must be in (0, 180], got {self.overturn_alpha_deg}")
 
@@ -271,6 +292,8 @@ def wetted_interval(state, p: Params, xp=NP):
     """
     x, y, th, u, w, om, xa = state
     L = p.length_m
+    if xp is not NP and p.hydro.wetted == "geometric":
+        return _wetted_interval_scalar(y, th, u, w, om, p)
     if p.hydro.wetted == "axial":
         xa_c = xp.clip(xa, 0.0, L)
         a = L - xa_c
@@ -293,6 +316,22 @@ def wetted_interval(state, p: Params, xp=NP):
     da = xp.where(down, rate, 0.0)
     db = xp.where(down, 0.0, rate)
     return a, b, da, db
+
+
+def _wetted_interval_scalar(y, th, u, w, om, p: Params):
+    """:func:`wetted_interval` (geometric) for one case on floats, with plain
+    branches instead of ``where`` (the fast path; tests compare the two)."""
+    L = p.length_m
+    s = math.sin(th)
+    if abs(s) <= 1e-9:
+        s = -1e-9 if s < 0 else 1e-9
+    c = math.cos(th)
+    xc = p.x_cg + (y - p.y_surface) / s
+    if xc <= 0.0 or xc >= L:
+        xcc = 0.0 if xc <= 0.0 else L
+        return (xcc, L, 0.0, 0.0) if s > 0 else (0.0, xcc, 0.0, 0.0)
+    rate = (-u * s + w * c - (xc - p.x_cg) * c * om) / s
+    return (xc, L, rate, 0.0) if s > 0 else (0.0, xc, 0.0, rate)
 
 
 def _xa_rate(state, p: Params, xp=NP):
@@ -345,8 +384,8 @@ def derivative(t, state, p: Params, xp=NP):
     l66 = kpi * (i2 - 2.0 * xcg * i1 + xcg * xcg * i0)
     # Eq. 14 (erratum 8): sectional added mass rho pi R^2 at the moving ends
     # of the wetted interval, times xi^k, times the rates of the ends
-    r2a = xp.slopes(p.tables, a)[Q_R2_0]
-    r2b = xp.slopes(p.tables, b)[Q_R2_0]
+    r2a = xp.section_r2(p.tables, a)
+    r2b = xp.section_r2(p.tables, b)
     xia = a - xcg
     xib = b - xcg
     ga = kpi * r2a * da
@@ -364,7 +403,7 @@ def derivative(t, state, p: Params, xp=NP):
     hv = p.hydro
     if hv.viscous == "strip":
         vx_, vy_, vm_ = strip_viscous_loads(p.tables, a, b, xcg, u, w, om, p.rho,
-                                            hv.eta_cdc, hv.cd0, xp)
+                                            hv.eta_cdc, hv.cd0, xp, fa, fb)
         fx = fx + vx_
         fy = fy + vy_
         mth = mth + vm_
@@ -420,7 +459,7 @@ def table_viscous_loads(p: Params, fa, fb, u, w, xp=NP):
     fy = q * (-cd * sa - cl * ca)
     r0 = fb[Q_R1_0] - fa[Q_R1_0]
     r1 = fb[Q_R1_0 + 1] - fa[Q_R1_0 + 1]
-    frac = r0 / p.tables.total[Q_R1_0]
+    frac = r0 / p.tables.lateral_integral
     xi_wet = xp.where(r0 > 0, r1 / xp.where(r0 > 0, r0, 1.0), 0.0) - p.x_cg
     # lateral-area centroid shift; the force along y at xi gives a nose-down moment -xi F_y
     m = q * mz - fy * (xi_wet - p.xi_c_full)
@@ -461,7 +500,7 @@ def make_params(bodies, entries, hydro: HydroModel, xp=NP):
             table = default_coefficient_table(shape, bodies[0].cg_from_tail_m,
                                               bodies[0].water_density_kgm3, tables=tables)
     f = tables.total
-    xi_c_full = [f[Q_R1_0 + 1] / f[Q_R1_0] - bd.cg_from_tail_m for bd in bodies]
+    xi_c_full = [float(f[Q_R1_0 + 1] / f[Q_R1_0]) - bd.cg_from_tail_m for bd in bodies]
 
     def col(vals):
         return vals[0] if single else np.asarray(vals, float)

@@ -118,6 +118,9 @@ class ImmersionTables:
         self._nodes_list = x.tolist()
         self._coef_list = coef.tolist()
         self._total_list = self.total.tolist()
+        self._r2_coef = coef[:, 1:, Q_R2_0].tolist()
+        self.lateral_integral = float(self.total[Q_R1_0])   # int_0^L R dx [m^2]
+        self.max_radius_m = float(shape.max_radius_m)
         self._n = x.size - 1
 
     # -- vectorised ---------------------------------------------------------
@@ -140,6 +143,12 @@ class ImmersionTables:
         t = t[..., None]
         return c[..., 1, :] + t * (2.0 * c[..., 2, :] + 3.0 * t * c[..., 3, :])
 
+    def section_r2(self, x) -> np.ndarray:
+        """R(x)^2 [m^2] as the slope of the interpolated int R^2 (vectorised)."""
+        x, i, t = self._locate(x)
+        c = self.coef[i, :, Q_R2_0]
+        return c[..., 1] + t * (2.0 * c[..., 2] + 3.0 * t * c[..., 3])
+
     # -- one case -----------------------------------------------------------
     def _locate_scalar(self, x: float):
         if x <= 0.0:
@@ -156,9 +165,22 @@ class ImmersionTables:
             return [0.0] * 7
         if x >= self.length_m:
             return self._total_list
-        i, t = self._locate_scalar(x)
+        i = bisect.bisect_right(self._nodes_list, x) - 1
+        t = x - self._nodes_list[i]
         c0, c1, c2, c3 = self._coef_list[i]
-        return [a + t * (b + t * (c + t * d)) for a, b, c, d in zip(c0, c1, c2, c3)]
+        # Horner, unrolled over the 7 quantities (this is the hot loop of one case)
+        return [c0[0] + t * (c1[0] + t * (c2[0] + t * c3[0])),
+                c0[1] + t * (c1[1] + t * (c2[1] + t * c3[1])),
+                c0[2] + t * (c1[2] + t * (c2[2] + t * c3[2])),
+                c0[3] + t * (c1[3] + t * (c2[3] + t * c3[3])),
+                c0[4] + t * (c1[4] + t * (c2[4] + t * c3[4])),
+                c0[5] + t * (c1[5] + t * (c2[5] + t * c3[5])),
+                c0[6] + t * (c1[6] + t * (c2[6] + t * c3[6]))]
+
+    def section_r2_scalar(self, x: float) -> float:
+        i, t = self._locate_scalar(x)
+        c = self._r2_coef[i]
+        return c[0] + t * (2.0 * c[1] + 3.0 * t * c[2])
 
     def slope_scalar(self, x: float) -> list[float]:
         i, t = self._locate_scalar(x)
@@ -374,7 +396,8 @@ class CoefficientTable:
 
 
 def strip_viscous_loads(tables: ImmersionTables, a, b, x_cg, u, w, omega, rho_kgm3,
-                        eta_cdc: float = ETA_CDC, cd0: float = AXIAL_CD0, xp=NP):
+                        eta_cdc: float = ETA_CDC, cd0: float = AXIAL_CD0, xp=NP,
+                        fa=None, fb=None):
     """Viscous loads of the wetted interval [a, b] by strips.
 
     Allen-Perkins viscous crossflow with the local normal velocity of each
@@ -387,7 +410,8 @@ def strip_viscous_loads(tables: ImmersionTables, a, b, x_cg, u, w, omega, rho_kg
     the lateral area (Eq. 17's linear wetted-area scaling).
 
     ``xp`` is the back-end (:data:`pipeline.model._backend.NP` for arrays of
-    any shape, ``PY`` for floats).
+    any shape, ``PY`` for floats); ``fa``, ``fb`` optionally pass the
+    cumulative integrals at a and b already computed by the caller.
 
     Returns (F_x [N], F_y [N], M [N m]) in body axes (x to the nose, y the
     upward normal); M is positive in the sense that increases theta (nose down).
@@ -397,27 +421,33 @@ def strip_viscous_loads(tables: ImmersionTables, a, b, x_cg, u, w, omega, rho_kg
     r_safe = xp.where(big, r, 1.0)
     x0 = xp.where(big, x_cg - w / r_safe, -1e300)         # where s(xi) = 0
     c = xp.clip(x0, a, b)
+    if fa is None:
+        fa = xp.integrals(tables, a)
+    if fb is None:
+        fb = xp.integrals(tables, b)
+    if xp is NP or (a < c < b):
+        fc = xp.integrals(tables, c)
+        pieces = ((a, c, fa, fc), (c, b, fc, fb))
+    else:                                                 # one case, s keeps its sign
+        pieces = ((a, b, fa, fb),)
     fy = 0.0
     m_ccw = 0.0
-    for lo, hi in ((a, c), (c, b)):
-        f_hi = xp.integrals(tables, hi)
-        f_lo = xp.integrals(tables, lo)
+    xc2 = x_cg * x_cg
+    for lo, hi, f_lo, f_hi in pieces:
         b0 = f_hi[Q_R1_0] - f_lo[Q_R1_0]
         b1 = f_hi[Q_R1_1] - f_lo[Q_R1_1]
         b2 = f_hi[Q_R1_2] - f_lo[Q_R1_2]
         b3 = f_hi[Q_R1_3] - f_lo[Q_R1_3]
         r1 = b1 - x_cg * b0                              # int R xi
-        r2 = b2 - 2.0 * x_cg * b1 + x_cg * x_cg * b0     # int R xi^2
-        r3 = b3 - 3.0 * x_cg * b2 + 3.0 * x_cg * x_cg * b1 - x_cg ** 3 * b0
+        r2 = b2 - 2.0 * x_cg * b1 + xc2 * b0             # int R xi^2
+        r3 = b3 - 3.0 * x_cg * b2 + 3.0 * xc2 * b1 - xc2 * x_cg * b0
         sig = xp.sign(w + r * (0.5 * (lo + hi) - x_cg))  # sign of s on this piece
         i0 = w * w * b0 + 2.0 * w * r * r1 + r * r * r2  # int R s^2 dxi
         i1 = w * w * r1 + 2.0 * w * r * r2 + r * r * r3  # int R s^2 xi dxi
         fy = fy - rho_kgm3 * eta_cdc * sig * i0
         m_ccw = m_ccw - rho_kgm3 * eta_cdc * sig * i1
-    f_b = xp.integrals(tables, b)
-    f_a = xp.integrals(tables, a)
-    frac = (f_b[Q_R1_0] - f_a[Q_R1_0]) / tables.total[Q_R1_0]
-    rmax = tables.shape.max_radius_m
+    frac = (fb[Q_R1_0] - fa[Q_R1_0]) / tables.lateral_integral
+    rmax = tables.max_radius_m
     fx = -0.5 * rho_kgm3 * cd0 * math.pi * rmax * rmax * xp.abs(u) * u * frac
     return fx, fy, -m_ccw
 

@@ -7,9 +7,11 @@ events, tracked per case:
 
 - ``t_contact_s``: first contact, the nose tip reaches the free surface;
 - ``t_full_s``: full immersion, the wetted length reaches the body length;
-- ``t_overturn_s``: overturn, |alpha| first reaches ``overturn_alpha_deg``
-  (90 deg by default: the axial velocity changes sign and the body moves
-  broadside or tail first; docs/model.md justifies the choice);
+- ``t_overturn_s``: overturn, by default the slope first leaves (0, 90) deg
+  (nose above the horizontal, or pitched past the vertical); optionally
+  |alpha| reaching a limit (``HydroModel.overturn``; docs/model.md justifies
+  the choice); ``overturn_dir`` is +1 for a nose-down overturn, -1 nose-up,
+  NaN without overturn;
 - ``t_end_s``: the end time actually reached.
 
 Event times are interpolated linearly inside the step; NaN when the event
@@ -116,14 +118,30 @@ def _records(state, deriv, aux, p, sensor_xi, xp):
             u * c + w * s, -(-u * s + w * c), aux[1])
 
 
-def _event_values(state, aux, p, xp, alpha_lim):
-    """Functions whose sign change marks an event (crossing upwards through 0)."""
+def _overturn_limits(hydro):
+    if hydro.overturn == "alpha":
+        return ("alpha", math.radians(hydro.overturn_alpha_deg))
+    lo, hi = hydro.overturn_slope_deg
+    return ("slope", math.radians(lo), math.radians(hi))
+
+
+def _event_values(state, aux, p, xp, lim):
+    """Functions whose sign change marks an event (crossing upwards through 0),
+    and the overturn direction (+1 nose down / past the limit, -1 nose up)."""
     x, y, th, u, w, om, xa = state
     y_nose = y - (p.length_m - p.x_cg) * xp.sin(th)
     contact = p.y_surface - y_nose                          # >= 0: nose at/below surface
     full = aux[0] - p.length_m * (1.0 - 1e-12)              # >= 0: fully wetted
-    over = xp.abs(xp.atan2(w, u)) - alpha_lim                # >= 0: overturned
-    return contact, full, over
+    if lim[0] == "alpha":
+        al = xp.atan2(w, u)
+        over = xp.abs(al) - lim[1]                          # >= 0: overturned
+        way = xp.where(al > 0, 1.0, -1.0)                   # alpha > 0: nose below V
+    else:
+        down = th - lim[2]
+        up = lim[1] - th
+        over = xp.maximum(down, up)
+        way = xp.where(down >= up, 1.0, -1.0)
+    return (contact, full, over), way
 
 
 def _fail(t, case, state, why):
@@ -158,7 +176,8 @@ def simulate(body: Body, entry: EntryState, t_end_s: float = 0.15, dt_s: float =
     p, st = make_params(body, entry, hydro, xp=PY)
     sensor_xi = (body.cg_from_tail_m if sensor_from_tail_m is None
                  else float(sensor_from_tail_m)) - body.cg_from_tail_m
-    alpha_lim = math.radians(hydro.overturn_alpha_deg)
+    lim = _overturn_limits(hydro)
+    way = math.nan
     recs = []
     times = []
     ev = [math.nan, math.nan, math.nan]
@@ -169,10 +188,12 @@ def simulate(body: Body, entry: EntryState, t_end_s: float = 0.15, dt_s: float =
         k1, aux = f(t, st, p, PY)
     except (ZeroDivisionError, ValueError, OverflowError) as exc:
         _fail(t, None, st, str(exc))
-    prev = _event_values(st, aux, p, PY, alpha_lim)
+    prev, w0 = _event_values(st, aux, p, PY, lim)
     for i, v in enumerate(prev):
         if v >= 0:
             ev[i] = 0.0
+    if prev[2] >= 0:
+        way = w0
     for step in range(n + 1):
         if step % record_every == 0 or step == n:
             times.append(t)
@@ -194,10 +215,12 @@ def simulate(body: Body, entry: EntryState, t_end_s: float = 0.15, dt_s: float =
             k1, aux = f(t, st, p, PY)
         except (ZeroDivisionError, ValueError, OverflowError) as exc:
             _fail(t, None, st, str(exc))
-        cur = _event_values(st, aux, p, PY, alpha_lim)
+        cur, wc = _event_values(st, aux, p, PY, lim)
         for i in range(3):
             if math.isnan(ev[i]) and cur[i] >= 0 > prev[i]:
                 ev[i] = t - h * cur[i] / (cur[i] - prev[i])
+                if i == 2:
+                    way = wc
         prev = cur
     arr = np.array(recs, float).T
     cols = {"t_s": np.array(times)}
@@ -210,7 +233,8 @@ def simulate(body: Body, entry: EntryState, t_end_s: float = 0.15, dt_s: float =
             cols["omega_degs"] = np.degrees(row)
         else:
             cols[name] = row
-    events = dict(zip(EVENTS, ev + [t]))
+    events = {k: float(v) for k, v in zip(EVENTS, ev + [t])}
+    events["overturn_dir"] = float(way)
     meta = {"dt_s": h, "t_end_s": t, "wetted": hydro.wetted, "viscous": hydro.viscous,
             "y_surface_m": p.y_surface}
     return SimResult(cols, events, meta)
@@ -246,7 +270,7 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
         sensor_xi = np.zeros(ncase)
     else:
         sensor_xi = np.broadcast_to(np.asarray(sensor_from_tail_m, float), (ncase,)) - p.x_cg
-    alpha_lim = math.radians(hydro.overturn_alpha_deg)
+    lim = _overturn_limits(hydro)
     h = float(dt_s)
     n_rec = len(range(0, n + 1, record_every)) + (0 if n % record_every == 0 else 1)
     out = np.empty((13, ncase, n_rec))
@@ -265,8 +289,10 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
         return np.array(d), a
 
     k1, aux = f(t, st)
-    prev = np.array(_event_values(st, aux, p, NP, alpha_lim))
+    prev, w0 = _event_values(st, aux, p, NP, lim)
+    prev = np.array(prev)
     ev[prev >= 0] = 0.0
+    way = np.where(prev[2] >= 0, w0, np.nan)
     j = 0
     for step in range(n + 1):
         if step % record_every == 0 or step == n:
@@ -285,12 +311,14 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
             bad = int(np.argmin(finite))
             _fail(t, bad, st[:, bad], "non-finite state")
         k1, aux = f(t, st)
-        cur = np.array(_event_values(st, aux, p, NP, alpha_lim))
+        cur, wc = _event_values(st, aux, p, NP, lim)
+        cur = np.array(cur)
         hit = np.isnan(ev) & (cur >= 0) & (prev < 0)
         if hit.any():
             with np.errstate(invalid="ignore", divide="ignore"):
                 te = t - h * cur / (cur - prev)
             ev[hit] = te[hit]
+            way = np.where(hit[2], wc, way)
         prev = cur
     cols = {}
     names = ("x_m", "y_m", "theta", "alpha", "omega", "u_ms", "w_ms", "immersed_m",
@@ -304,6 +332,7 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
             cols[name] = row
     events = {k: ev[i].copy() for i, k in enumerate(EVENTS[:3])}
     events["t_end_s"] = np.full(ncase, t)
+    events["overturn_dir"] = way
     meta = {"dt_s": h, "t_end_s": t, "wetted": hydro.wetted, "viscous": hydro.viscous,
             "y_surface_m": np.asarray(p.y_surface)}
     return BatchResult(times, cols, events, meta)
