@@ -1,0 +1,70 @@
+"""Render a synthetic run folder with exact ground truth.
+
+Writes run.toml (synthetic = true), onshore.mp4 and underwater.mp4 (mp4v,
+1000 fps), accel.mcap, and truth/ (per-frame truth of both cameras, the entry
+state, the true accelerometer peaks). Same scenario and seed give identical
+files. Scenario `paper` renders the published run (entry state and Table 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from pipeline.synth.scenarios import SCENARIOS
+
+    parser.add_argument("out_dir", metavar="OUT_DIR", help="run folder to write")
+    parser.add_argument("--scenario", default="paper",
+                        help="one of: " + ", ".join(f"{k} ({v})" for k, v in SCENARIOS.items()))
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--accel-format", choices=("json", "ros2"), default="json",
+                        help="accel.mcap encoding: JSON messages (default) or ROS 2 "
+                             "sensor_msgs/msg/Imu")
+    parser.add_argument("--small", action="store_true",
+                        help="small run for tests: half-size images, 0.1 s of flight, "
+                             "0.12 s under water")
+    parser.add_argument("--scale", type=float, default=None,
+                        help="image scale 0.1..1 (mm/px grows as 1/scale)")
+    parser.add_argument("--onshore-s", type=float, default=None,
+                        help="seconds of flight before entry in the on-shore video")
+    parser.add_argument("--underwater-s", type=float, default=None,
+                        help="seconds after entry in the under-water video")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args) -> int:
+    import sys
+    import time
+
+    from pipeline.errors import InputError
+    from pipeline.synth.runfolder import write_run
+    from pipeline.synth.scenarios import SCENARIOS, make_scenario
+
+    if args.scenario not in SCENARIOS:
+        raise InputError(f"--scenario: unknown scenario '{args.scenario}'; choose one of "
+                         f"{', '.join(SCENARIOS)}")
+    scale, on_s, uw_s = args.scale, args.onshore_s, args.underwater_s
+    if args.small:
+        scale = 0.5 if scale is None else scale
+        on_s = 0.1 if on_s is None else on_s
+        uw_s = 0.12 if uw_s is None else uw_s
+    scale = 1.0 if scale is None else scale
+    if not 0.1 <= scale <= 1.0:
+        raise InputError(f"--scale: must be between 0.1 and 1, got {scale:g}")
+    if on_s is not None and not 0.02 <= on_s <= 0.4:
+        raise InputError(f"--onshore-s: must be between 0.02 and 0.4 s, got {on_s:g}")
+    if uw_s is not None and not 0.02 <= uw_s <= 0.2:
+        raise InputError(f"--underwater-s: must be between 0.02 and 0.2 s, got {uw_s:g}")
+    t0 = time.perf_counter()
+    try:
+        sc = make_scenario(args.scenario, args.seed, scale=scale, onshore_s=on_s,
+                           underwater_s=uw_s)
+    except ValueError as exc:
+        raise InputError(f"--scenario {args.scenario}: {exc}") from None
+    files = write_run(args.out_dir, sc, accel_format=args.accel_format, quiet=args.quiet)
+    total = sum(files.values())
+    if not args.quiet:
+        print(f"waterentry synth: wrote {len(files)} files, {total / 1e6:.2f} MB to "
+              f"{args.out_dir} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return 0

@@ -1,0 +1,216 @@
+"""Write a complete synthetic run folder (``waterentry synth``).
+
+:func:`write_run` renders both videos, writes the accelerometer log, the
+ground truth (``truth/``) and a ``run.toml`` with every key the pipeline reads.
+Everything is first written into a hidden temporary folder beside the target
+and moved into place only when all files are complete, so a failure leaves no
+partial run behind. Same scenario, seed and options give byte-identical files.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.errors import InputError
+from pipeline.ioutil import write_csv, write_json, write_text
+from pipeline.synth.accel import true_peaks, write_accel
+from pipeline.synth.render import render_frame
+from pipeline.synth.scenarios import TABLE1_CSV, PAPER_ALPHA_DEG, Scenario, truth_rows
+
+TRUTH_COLUMNS = ["t_s", "frame", "head_x_mm", "head_y_mm", "tail_x_mm", "tail_y_mm",
+                 "cg_x_mm", "cg_y_mm", "slope_deg", "visible"]
+
+# the shipped run's published reference, tolerances and model settings
+PAPER_REFERENCE = dict(
+    source="Research on the water-entry attitude of a submersible aircraft: entry state "
+           "(Model verification section), Table 1, Fig. 15",
+    table="reference/table1.csv", peak_radial_g=-25.0, peak_time_s=0.07)
+PAPER_ENTRY_REF = dict(vx_ms=21.7, vy_ms=19.48, omega_degs=25.43, theta_deg=59.93,
+                       alpha_deg=PAPER_ALPHA_DEG)
+TOLERANCES = dict(slope_rms_deg=4.0, slope_change_rms_deg=1.0, cg_rms_mm=120.0,
+                  peak_radial_rel=0.25, peak_time_s=0.02)
+SIMULATION = dict(dt_s=1e-4, t_end_s=0.15, wetted="geometric")
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ValueError(v)
+        r = repr(v)
+        return r if ("." in r or "e" in r) else r + ".0"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(type(v))
+
+
+def _section(name: str, items: dict) -> str:
+    return f"[{name}]\n" + "".join(f"{k} = {_toml_value(v)}\n" for k, v in items.items()) + "\n"
+
+
+def entry_state_json(sc: Scenario) -> dict:
+    """The exact state when the nose tip reaches the water line (truth/entry_state.json).
+
+    ``t_in_s``: seconds from on-shore frame 0; ``x_mm, y_mm``: CG in the
+    on-shore camera world frame; velocities along the travel and downward."""
+    cam = sc.camera("onshore")
+    e = sc.entry
+    xe, ye = sc.truth.cg_entry_m
+    x_mm, y_mm = cam.to_mm(xe, ye)
+    nx, ny = cam.to_mm(0.0, 0.0)
+    return {
+        "t_in_s": round(-cam.t0_s, 9),
+        "x_mm": float(x_mm), "y_mm": float(y_mm),
+        "vx_ms": e.vx_ms, "vy_ms": e.vy_ms, "omega_degs": e.omega_degs, "theta_deg": e.theta_deg,
+        "alpha_deg": e.alpha_deg, "gamma_deg": e.gamma_deg,
+        "nose_x_mm": float(nx), "nose_y_mm": float(ny),
+        "camera": "onshore",
+    }
+
+
+def run_toml(sc: Scenario, peaks: dict, accel_format: str) -> str:
+    """The run.toml text of a synthetic run."""
+    cams = sc.cameras
+    head = ["# Synthetic run folder written by `waterentry synth "
+            f"--scenario {sc.name} --seed {sc.seed}`."]
+    if sc.published:
+        head += ["# The footage and the accelerometer log of this folder are a RENDERING OF",
+                 "# PUBLISHED DATA (the entry state and Table 1 of the source paper), made by",
+                 "# `waterentry synth --scenario paper`; they are not a recording."]
+    else:
+        head += ["# The footage and the accelerometer log are rendered from an exact synthetic",
+                 "# truth (truth/); they are not a recording."]
+    out = "\n".join(head) + "\n\n"
+    name = "paper-30deg-0.7MPa" if sc.published else f"synth-{sc.name}-seed{sc.seed}"
+    out += _section("run", dict(name=name, description=sc.description, synthetic=True))
+    out += _section("vehicle", dict(length_m=sc.length_m, mass_kg=sc.mass_kg,
+                                    cg_from_tail_m=sc.cg_from_tail_m,
+                                    pitch_inertia_kgm2=sc.pitch_inertia_kgm2))
+    out += _section("water", dict(density_kgm3=sc.density_kgm3, g_ms2=sc.g_ms2))
+    for cname in ("onshore", "underwater"):
+        c = cams[cname]
+        out += _section(f"camera.{cname}", dict(
+            video=f"{cname}.mp4", fps=c.fps, sample_every=c.sample_every,
+            mm_per_px=float(c.mm_per_px), origin_px=[float(c.origin_px[0]), float(c.origin_px[1])],
+            travel=int(c.travel), water_line_y_mm=round(float(c.water_line_y_mm), 6),
+            t0_s=float(c.t0_s)))
+    out += _section("accelerometer", dict(mcap="accel.mcap", topic="/accel",
+                                          sensor_from_tail_m=sc.sensor_from_tail_m))
+    out += _section("simulation", SIMULATION)
+    if sc.published:
+        ref = dict(PAPER_REFERENCE)
+        es = PAPER_ENTRY_REF
+    else:
+        es_t = entry_state_json(sc)
+        ref = dict(source=f"synthetic truth of scenario {sc.name}, seed {sc.seed} "
+                          "(truth/entry_state.json, truth/accel.json, truth/underwater.csv)",
+                   table="reference/table.csv", peak_radial_g=peaks["peak_radial_g"],
+                   peak_time_s=peaks["peak_radial_time_s"])
+        es = {k: es_t[k] for k in ("vx_ms", "vy_ms", "omega_degs", "theta_deg", "alpha_deg")}
+    out += _section("reference", ref)
+    out += _section("reference.entry_state", es)
+    out += _section("tolerances", TOLERANCES)
+    out += _section("truth", dict(
+        scenario=sc.name, seed=sc.seed, onshore="truth/onshore.csv",
+        underwater="truth/underwater.csv", entry_state="truth/entry_state.json",
+        accel="truth/accel.json", accel_format=accel_format))
+    return out.rstrip("\n") + "\n"
+
+
+def write_video(sc: Scenario, cam_name: str, path: Path, progress=None) -> None:
+    """Render every frame of one camera into an mp4v video at the camera's fps."""
+    import cv2
+
+    from pipeline.ioutil import atomic_path
+
+    cam = sc.camera(cam_name)
+    with atomic_path(path) as tmp:
+        vw = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), cam.fps,
+                             (cam.width, cam.height), True)
+        if not vw.isOpened():
+            raise InputError(f"{path}: cannot open a video writer (mp4v)")
+        try:
+            for i in range(cam.n_frames):
+                vw.write(render_frame(sc, cam_name, i))
+                if progress is not None:
+                    progress.update()
+        finally:
+            vw.release()
+
+
+def reference_table(sc: Scenario) -> "object":
+    """Truth table in the layout of the paper's Table 1 (t_s, slope_deg, x_mm, y_mm):
+    the CG and slope in the under-water camera frame every ``sample_every`` frames
+    from 0.02 s to 0.105 s."""
+    import pandas as pd
+
+    cam = sc.camera("underwater")
+    frames = [f for f in range(0, cam.n_frames, cam.sample_every)
+              if 0.02 - 1e-9 <= cam.frame_time(f) <= 0.105 + 1e-9]
+    rows = truth_rows(sc, "underwater", frames)
+    return pd.DataFrame({"t_s": [r["t_s"] for r in rows], "slope_deg": [r["slope_deg"] for r in rows],
+                         "x_mm": [r["cg_x_mm"] for r in rows], "y_mm": [r["cg_y_mm"] for r in rows]})
+
+
+def write_run(out_dir, sc: Scenario, accel_format: str = "json", quiet: bool = True) -> dict:
+    """Write the complete run folder of scenario ``sc`` into ``out_dir``.
+
+    Returns a summary: files written (relative path -> bytes)."""
+    import pandas as pd
+
+    from pipeline.progress import Progress
+
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        tmp_root = Path(tempfile.mkdtemp(prefix=".synth-", dir=out_dir))
+    except OSError as exc:
+        raise InputError(f"{out_dir}: cannot write the run folder ({exc.strerror or exc})") from None
+    written: dict[str, int] = {}
+    try:
+        total = sc.cameras["onshore"].n_frames + sc.cameras["underwater"].n_frames
+        with Progress(total, f"synth {sc.name}", enabled=not quiet) as prog:
+            for cname in ("onshore", "underwater"):
+                write_video(sc, cname, tmp_root / f"{cname}.mp4", prog)
+        sig = write_accel(sc, tmp_root / "accel.mcap", accel_format)
+        peaks = true_peaks(sc, sig)
+        for cname in ("onshore", "underwater"):
+            df = pd.DataFrame(truth_rows(sc, cname), columns=TRUTH_COLUMNS)
+            write_csv(tmp_root / "truth" / f"{cname}.csv", df)
+        write_json(tmp_root / "truth" / "entry_state.json", entry_state_json(sc))
+        write_json(tmp_root / "truth" / "accel.json", peaks)
+        if sc.published:
+            target = out_dir / "reference" / "table1.csv"
+            if not (target.exists() and target.resolve() == TABLE1_CSV.resolve()):
+                (tmp_root / "reference").mkdir(exist_ok=True)
+                shutil.copyfile(TABLE1_CSV, tmp_root / "reference" / "table1.csv")
+        else:
+            write_csv(tmp_root / "reference" / "table.csv", reference_table(sc))
+        write_text(tmp_root / "run.toml", run_toml(sc, peaks, accel_format))
+        for p in sorted(tmp_root.rglob("*")):
+            if p.is_file():
+                rel = p.relative_to(tmp_root)
+                dst = out_dir / rel
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(p, dst)
+                with contextlib.suppress(OSError):
+                    os.chmod(dst, 0o644)
+                written[str(rel)] = dst.stat().st_size
+    except OSError as exc:
+        raise InputError(f"{out_dir}: cannot write the run folder ({exc.strerror or exc})") from None
+    finally:
+        shutil.rmtree(tmp_root, ignore_errors=True)
+    return written
