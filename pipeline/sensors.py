@@ -264,3 +264,314 @@ def read_accel_mcap(path: str | Path, topic: str = "/accel") -> AccelLog:
                     log_time_ns=t_ns, t_s=t_ns * 1e-9,
                     ax_ms2=vals["ax_ms2"], ay_ms2=vals["ay_ms2"], az_ms2=vals["az_ms2"],
                     message_count=n, topics=topics, metadata=metadata)
+
+
+# --------------------------------------------------------------------------- CFC filter
+
+#: design frequency of each pass per CFC unit: SAE J211 (2.0775) and ISO 6487 (1.25 x 5/3)
+DESIGN_FACTOR = {"SAE": 2.0775, "ISO": 1.25 * 5.0 / 3.0}
+
+
+def check_cfc(cfc: int, fs_hz: float) -> None:
+    """ValueError unless ``cfc`` is a J211 class the sample rate can carry (fs >= 10 x CFC)."""
+    if cfc not in CFC_CLASSES:
+        raise ValueError(f"CFC {cfc!r} is not a channel class; use one of "
+                         f"{', '.join(str(c) for c in CFC_CLASSES)}")
+    if not fs_hz >= MIN_RATE_PER_CFC * cfc:
+        raise ValueError(f"sample rate {fs_hz:.6g} Hz cannot carry CFC {cfc}: SAE J211 asks "
+                         f"for at least {MIN_RATE_PER_CFC:g} x {cfc} = "
+                         f"{MIN_RATE_PER_CFC * cfc:.0f} Hz")
+
+
+def cfc_coefficients(cfc: int, fs_hz: float, standard: str = "SAE") -> tuple[np.ndarray, np.ndarray]:
+    """2-pole Butterworth low-pass of one CFC pass, SAE J211/1 Appendix C form.
+
+    Returns (b, a) for ``y[n] = a0 x[n] + a1 x[n-1] + a2 x[n-2] + b1 y[n-1] + b2 y[n-2]``
+    written as scipy's ``a = [1, -b1, -b2]``.
+
+    With T = 1/fs:  w_d = 2 pi CFC 2.0775 (J211; ISO 6487: 2 pi CFC 1.25 5/3),
+    w_a = tan(w_d T / 2), a0 = w_a^2 / (1 + sqrt2 w_a + w_a^2), a1 = 2 a0, a2 = a0,
+    b1 = -2 (w_a^2 - 1) / (1 + sqrt2 w_a + w_a^2),
+    b2 = (-1 + sqrt2 w_a - w_a^2) / (1 + sqrt2 w_a + w_a^2).
+    """
+    wd = 2.0 * math.pi * cfc * DESIGN_FACTOR[standard]
+    wa = math.tan(wd / fs_hz / 2.0)
+    den = 1.0 + math.sqrt(2.0) * wa + wa * wa
+    a0 = wa * wa / den
+    b1 = -2.0 * (wa * wa - 1.0) / den
+    b2 = (-1.0 + math.sqrt(2.0) * wa - wa * wa) / den
+    return np.array([a0, 2.0 * a0, a0]), np.array([1.0, -b1, -b2])
+
+
+def cfc_padlen(cfc: int, fs_hz: float, n: int) -> int:
+    """Samples of odd extension at each end: three periods of the -3 dB frequency."""
+    return int(min(n - 1, math.ceil(3.0 * fs_hz / CFC_CLASSES[cfc])))
+
+
+def cfc_filter(x, fs_hz: float, cfc: int, standard: str = "SAE") -> np.ndarray:
+    """SAE J211 / ISO 6487 channel-frequency-class filter (phaseless, 4 poles in effect).
+
+    The 2-pole Butterworth of :func:`cfc_coefficients` (built as
+    ``scipy.signal.butter(2, DESIGN_FACTOR * CFC, fs=fs)``, identical
+    coefficients) is run forward and then backward over the record with
+    ``scipy.signal.sosfiltfilt``. End handling: the record is extended at each
+    end by its point reflection (odd extension, which keeps the end value and
+    slope) over three periods of the -3 dB frequency, and each pass starts in
+    the steady state of its first sample; the extension is cut off afterwards.
+    The combined response is -3 dB at about 5/3 CFC (100, 300, 1000, 1650 Hz).
+
+    Parameters
+    ----------
+    x : array (n,)     uniformly sampled signal (any unit)
+    fs_hz : float      sample rate [Hz]
+    cfc : int          60, 180, 600 or 1000
+
+    Raises
+    ------
+    ValueError
+        Unknown class, a sample rate below 10 x CFC, or fewer than 2 samples.
+    """
+    from scipy.signal import butter, sosfiltfilt
+
+    check_cfc(cfc, fs_hz)
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1 or x.size < 2:
+        raise ValueError("the CFC filter needs a 1-D record of at least 2 samples")
+    sos = butter(2, DESIGN_FACTOR[standard] * cfc, btype="low", fs=fs_hz, output="sos")
+    return sosfiltfilt(sos, x, padtype="odd", padlen=cfc_padlen(cfc, fs_hz, x.size))
+
+
+def cfc_filter_difference_equation(x, fs_hz: float, cfc: int, standard: str = "SAE") -> np.ndarray:
+    """The same filter as :func:`cfc_filter`, written out as the J211 difference equation.
+
+    A plain loop over ``y[n] = a0 x[n] + a1 x[n-1] + a2 x[n-2] + b1 y[n-1] + b2 y[n-2]``,
+    forward then backward, with the same odd extension and steady-state start
+    as :func:`cfc_filter`. Slow; kept as the reference the tests compare with.
+    """
+    check_cfc(cfc, fs_hz)
+    x = np.asarray(x, dtype=float)
+    b, a = cfc_coefficients(cfc, fs_hz, standard)
+    a0, a1, a2 = b
+    b1, b2 = -a[1], -a[2]
+    m = cfc_padlen(cfc, fs_hz, x.size)
+    ext = np.concatenate([2 * x[0] - x[m:0:-1], x, 2 * x[-1] - x[-2:-m - 2:-1]])
+
+    def one_pass(u):
+        y = np.empty_like(u)
+        # steady state of a constant input u[0]: y = u[0] (unit DC gain)
+        x1 = x2 = y1 = y2 = u[0]
+        for i, xi in enumerate(u):
+            yi = a0 * xi + a1 * x1 + a2 * x2 + b1 * y1 + b2 * y2
+            x2, x1, y2, y1 = x1, xi, y1, yi
+            y[i] = yi
+        return y
+
+    y = one_pass(ext)
+    y = one_pass(y[::-1])[::-1]
+    return y[m:m + x.size]
+
+
+def cfc_gain_db(f_hz, fs_hz: float, cfc: int, standard: str = "SAE") -> np.ndarray:
+    """Gain of the forward-backward CFC filter at f [dB]: 20 log10 |H(e^jwT)|^2."""
+    from scipy.signal import freqz
+
+    b, a = cfc_coefficients(cfc, fs_hz, standard)
+    _, h = freqz(b, a, worN=np.atleast_1d(np.asarray(f_hz, float)), fs=fs_hz)
+    return 20.0 * np.log10(np.abs(h) ** 2)
+
+
+# --------------------------------------------------------------------------- peaks, onset
+
+def extrema(t_s, y) -> dict:
+    """Minimum and maximum of a sampled channel and their times.
+
+    The extreme sample is refined by the parabola through it and its two
+    neighbours (value and time), unless it lies at an end of the record.
+    Returns ``{"min", "t_min_s", "max", "t_max_s"}``.
+    """
+    t = np.asarray(t_s, dtype=float)
+    y = np.asarray(y, dtype=float)
+    out = {}
+    for name, i in (("min", int(np.argmin(y))), ("max", int(np.argmax(y)))):
+        v, tv = float(y[i]), float(t[i])
+        if 0 < i < y.size - 1:
+            y0, y1, y2 = y[i - 1], y[i], y[i + 1]
+            den = y0 - 2.0 * y1 + y2
+            if den != 0.0:
+                d = 0.5 * (y0 - y2) / den  # vertex offset in samples, |d| <= 0.5
+                v = float(y1 - 0.25 * (y0 - y2) * d)
+                tv = float(t[i] + d * 0.5 * (t[i + 1] - t[i - 1]))
+        out[name], out[f"t_{name}_s"] = v, tv
+    return out
+
+
+def detect_impact_onset(t_s, axial_g, radial_g, fs_hz: float, threshold_g: float = 2.0,
+                        quiet_fraction: float = 0.1, cfc: int = 600,
+                        departure_sigma: float = 8.0, hold_s: float = 2.5e-4) -> float:
+    """Time the impact begins [s, same clock as t_s], from the acceleration alone.
+
+    Each channel (axial, radial) is CFC-filtered (class ``cfc``, which removes
+    the structural ringing) and compared with its own level over the first
+    ``quiet_fraction`` of the record (median; noise from the MAD). The impact
+    is confirmed by the first sample where the magnitude of the deviations
+    exceeds ``threshold_g``; the onset is the first earlier moment where a
+    channel leaves its level by more than ``departure_sigma`` noise and stays
+    out for ``hold_s``, walked back to where it was last within 3 noise. The
+    filter spreads a sharp edge backwards in time (about 2.5 ms at CFC 180,
+    0.5 ms at CFC 600 on the synthetic logs, hence CFC 600 here: it still takes
+    3-5 kHz ringing down by more than 30 dB); a load that builds up slowly is
+    found later, when it clears the noise.
+
+    Raises
+    ------
+    ValueError
+        No sample exceeds the threshold (no impact in the record).
+    """
+    t = np.asarray(t_s, dtype=float)
+    dev, sig = [], []
+    nq = max(int(quiet_fraction * t.size), 10)
+    for x in (axial_g, radial_g):
+        f = cfc_filter(x, fs_hz, cfc)
+        level = float(np.median(f[:nq]))
+        noise = 1.4826 * float(np.median(np.abs(f[:nq] - level)))
+        dev.append(f - level)
+        sig.append(max(noise, 1e-12))
+    dev = np.array(dev)
+    mag = np.hypot(dev[0], dev[1])
+    above = np.nonzero(mag > threshold_g)[0]
+    above = above[above >= nq]
+    if above.size == 0:
+        raise ValueError(f"no impact found: the acceleration never departs more than "
+                         f"{threshold_g:g} g from its level after the first "
+                         f"{quiet_fraction:.0%} of the record")
+    i1 = int(above[0])
+    z = np.max(np.abs(dev) / np.array(sig)[:, None], axis=0)
+    hold = max(int(round(hold_s * fs_hz)), 1)
+    out = z > departure_sigma
+    # first index in [nq, i1] that starts a run of `hold` samples out of the noise
+    run = np.convolve(out.astype(int), np.ones(hold, int), mode="full")[hold - 1:]
+    cand = np.nonzero(run[nq:i1 + 1] >= hold)[0]
+    j = nq + int(cand[0]) if cand.size else i1
+    while j > 0 and z[j - 1] > 3.0:
+        j -= 1
+    return float(t[j])
+
+
+# --------------------------------------------------------------------------- processing
+
+@dataclass(frozen=True)
+class AccelResult:
+    """A processed log: time from entry, filtered and raw channels in g, summary."""
+
+    t_s: np.ndarray
+    filtered_g: dict
+    raw_g: dict
+    summary: dict
+
+    def columns(self) -> dict:
+        """Output table ``t_s, axial_g, radial_g, lateral_g, axial_raw_g, radial_raw_g,
+        lateral_raw_g`` (``docs/accelerometer.md``)."""
+        cols = {"t_s": self.t_s}
+        cols.update({f"{k}_g": v for k, v in self.filtered_g.items()})
+        cols.update({f"{k}_raw_g": v for k, v in self.raw_g.items()})
+        return cols
+
+
+def entry_log_time_from_metadata(log: AccelLog) -> int | None:
+    """Nominal water-entry time on the log's clock [ns] from the ``waterentry`` metadata."""
+    md = log.metadata.get("waterentry", {})
+    v = md.get("entry_log_time_ns")
+    if v is None:
+        return None
+    try:
+        return int(str(v).strip())
+    except ValueError:
+        raise InputError(f"{log.path}: metadata waterentry.entry_log_time_ns is not an "
+                         f"integer ({v!r})") from None
+
+
+def process_accel(log: AccelLog, cfc: int = DEFAULT_CFC, entry_log_time_ns: int | None = None,
+                  t_in_s: float = 0.0, detect_onset: bool = False) -> AccelResult:
+    """Filter a log, put it on the water-entry time base and summarise its extremes.
+
+    Time base (``summary["time_base"]``):
+
+    - ``run``: ``t = log_time - (entry_log_time + t_in)``, with the nominal
+      entry on the log's clock from ``entry_log_time_ns`` (given) or the log's
+      ``waterentry`` metadata, and ``t_in_s`` the measured entry moment on the
+      cameras' clock (``entry_state.json``; 0 when not measured);
+    - ``onset`` (``detect_onset``): the entry is the impact onset found in the
+      signal by :func:`detect_impact_onset`.
+
+    Raises
+    ------
+    InputError
+        A class the sample rate cannot carry, a sampling gap, no entry time.
+    """
+    fs = log.sample_rate_hz
+    if log.message_count < 16:
+        raise InputError(f"{log.path}: topic {log.topic}: only {log.message_count} messages, "
+                         f"too few to filter")
+    dt = np.diff(log.log_time_ns)
+    med = float(np.median(dt))
+    if dt.max() > 1.5 * med:
+        i = int(np.argmax(dt))
+        raise InputError(f"{log.path}: topic {log.topic}: sampling gap of {dt[i] * 1e-6:.3g} ms "
+                         f"at message {i + 1} (nominal step {med * 1e-6:.3g} ms)")
+    try:
+        check_cfc(cfc, fs)
+    except ValueError as exc:
+        raise InputError(f"{log.path}: {exc}") from None
+    raw = {name: log.channel_g(name) for name in CHANNELS}
+    filt = {name: cfc_filter(v, fs, cfc) for name, v in raw.items()}
+    if detect_onset:
+        try:
+            t_on = detect_impact_onset(log.t_s, raw["axial"], raw["radial"], fs)
+        except ValueError as exc:
+            raise InputError(f"{log.path}: {exc}") from None
+        t0_ns = int(log.log_time_ns[int(np.searchsorted(log.t_s, t_on))])
+        base = {"source": "onset", "entry_log_time_s": t0_ns * 1e-9,
+                "detail": "water entry taken as the impact onset detected in the signal"}
+    else:
+        if entry_log_time_ns is None:
+            entry_log_time_ns = entry_log_time_from_metadata(log)
+            origin = "the log's waterentry metadata"
+        else:
+            origin = "given"
+        if entry_log_time_ns is None:
+            raise InputError(f"{log.path}: no water-entry time: the log has no 'waterentry' "
+                             f"metadata with entry_log_time_ns; give the entry log time or "
+                             f"ask for onset detection")
+        t0_ns = int(entry_log_time_ns) + int(round(float(t_in_s) * 1e9))
+        base = {"source": "run", "entry_log_time_s": t0_ns * 1e-9,
+                "nominal_entry_log_time_ns": int(entry_log_time_ns), "t_in_s": float(t_in_s),
+                "detail": f"nominal entry from {origin}, shifted by the measured t_in"}
+    t = (log.log_time_ns - t0_ns) * 1e-9
+    summary = {
+        "cfc": int(cfc),
+        "f_3db_hz": CFC_CLASSES[cfc],
+        "filter": (f"SAE J211 CFC {cfc}: 2-pole Butterworth (design {DESIGN_FACTOR['SAE']} x "
+                   f"CFC) forward and backward (scipy.signal.sosfiltfilt), odd extension of "
+                   f"{cfc_padlen(cfc, fs, log.message_count)} samples at each end"),
+        "sample_rate_hz": fs,
+        "message_count": int(log.message_count),
+        "topic": log.topic,
+        "topics": list(log.topics),
+        "encoding": log.encoding,
+        "schema": log.schema_name,
+        "time_base": base,
+        "t_start_s": float(t[0]),
+        "t_end_s": float(t[-1]),
+    }
+    for name in CHANNELS:
+        for kind, series in (("", filt[name]), ("raw_", raw[name])):
+            e = extrema(t, series)
+            summary[f"min_{kind}{name}_g"] = e["min"]
+            summary[f"min_{kind}{name}_time_s"] = e["t_min_s"]
+            summary[f"max_{kind}{name}_g"] = e["max"]
+            summary[f"max_{kind}{name}_time_s"] = e["t_max_s"]
+        lo, hi = summary[f"min_{name}_g"], summary[f"max_{name}_g"]
+        pk = "min" if abs(lo) >= abs(hi) else "max"
+        summary[f"peak_{name}_g"] = summary[f"{pk}_{name}_g"]
+        summary[f"peak_{name}_time_s"] = summary[f"{pk}_{name}_time_s"]
+    return AccelResult(t_s=t, filtered_g=filt, raw_g=raw, summary=summary)
