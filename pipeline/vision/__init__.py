@@ -1,0 +1,45 @@
+"""Video stage: frame-exact sampling and head/tail extraction (Eqs. 21-22).
+
+Library API
+-----------
+``track_video(video_path, camera, vehicle, every=None, overlay=None, quiet=True)``
+    -> ``pandas.DataFrame``, one row per sampled frame, columns in this order::
+
+        t_s, frame, head_x_mm, head_y_mm, tail_x_mm, tail_y_mm,
+        cg_x_mm, cg_y_mm, slope_deg, ok,
+        reason, visible, length_mm, head_u_px, head_v_px, tail_u_px,
+        tail_v_px, fit_rms, contrast
+
+    ``camera`` is a :class:`pipeline.config.Camera`, ``vehicle`` a
+    :class:`pipeline.config.Vehicle`. World frame, head, tail, CG and slope
+    as in ``docs/formats.md``: ``x_mm = (u - u0) * mm_per_px``,
+    ``y_mm = (v0 - v) * mm_per_px``; CG at ``cg_from_tail_m`` along
+    tail->head (Eq. 21); slope below the horizontal direction of travel with
+    atan2, unwrapped along the track (Eq. 22), both from
+    :func:`pipeline.kinematics.cg_and_slope`. ``t_s = t0_s + frame / fps``
+    (configured fps), ``frame`` counts decoded frames from 0.
+    ``ok = 1`` when the whole body was in usable view and measured; otherwise
+    ``reason`` says why (``partly_visible``, ``no_end_visible``,
+    ``not_found``, ``poor_fit``, ``length_mismatch``, ``orientation_unsure``)
+    and the numbers are given where one end could still be measured.
+    ``df.attrs``: ``frames_decoded``, ``frames_in_header``, ``fps_file``,
+    ``every``, ``medium``, ``warnings`` (fps disagreement, truncation).
+``track_frames(frames, background, camera, vehicle)``
+    The same on ``(frame_index, grey image)`` pairs already in memory.
+``draw_detection(frame, head_px, tail_px, ok, cg_fraction, label)`` and
+``draw_track_row(frame, row, cg_fraction)``
+    Draw axis, head (red), tail (blue) and CG (yellow) on a frame (BGR copy);
+    ``row`` is a row of the track table. The report uses it for one frame
+    per camera.
+
+Method: :mod:`pipeline.vision.background` (temporal median background,
+noise from the frame itself), :mod:`pipeline.vision.detect` (candidates,
+axis, sub-pixel ends from the width profile), :mod:`pipeline.vision.video`
+(frame-exact decoding without seeking). See ``docs/tracking.md``.
+"""
+
+from pipeline.vision.overlay import draw_detection, draw_track_row
+from pipeline.vision.track import COLUMNS, EXTRA_COLUMNS, track_frames, track_video
+
+__all__ = ["COLUMNS", "EXTRA_COLUMNS", "draw_detection", "draw_track_row", "track_frames",
+           "track_video"]

@@ -1,0 +1,570 @@
+"""Find the body in one frame and measure its two ends with sub-pixel accuracy.
+
+Pipeline for one frame (all in image pixels, ``u`` column, ``v`` row):
+
+1. **Foreground.** ``d = frame - gain * background`` (gain and noise from
+   :func:`pipeline.vision.background.gain_and_noise`). Where the camera sees no
+   body (above the free surface under water, where the inverted reflection
+   lives; below the water line on shore, where the body is submerged), ``d``
+   is undefined (NaN).
+2. **Candidates** (only when no prediction is available or the prediction
+   failed): ``|d|`` is reduced by block averaging, thresholded at a multiple
+   of the noise and a fraction of the body's contrast, and split into
+   connected regions of either polarity. Each region is scored against the
+   known silhouette (its second moments along and across its principal axis,
+   computed from image moments rather than ``minAreaRect``/``fitEllipse``,
+   whose angle conventions changed between OpenCV versions) and against the
+   predicted position. Bubbles, splash and the launcher are rejected because
+   their size, width or elongation does not match.
+3. **Strip.** The image is resampled (bilinear) on a grid aligned with the
+   axis estimate: column ``s`` along the axis, row ``t`` across it. For each
+   column the coverage-weighted width ``w(s) = sum_t d / C`` (``C`` the body's
+   contrast) and the centroid ``t_c(s)`` are computed; a weighted line fit of
+   ``t_c`` corrects the axis (offset and angle), and the strip is resampled.
+4. **Ends.** ``w(s)`` is fitted by the known width profile ``2 R(x)`` of the
+   vehicle, blurred by a small point-spread function, with three parameters:
+   the tail station, a scale (the length in pixels) and an amplitude. Both
+   orientations are fitted; the nose (ogive, pointed) and the stern (flat
+   face of half the body radius) give very different profiles, and the
+   better fit wins unless both fit alike, when continuity with the previous
+   frame decides. With one end out of view the scale is fixed to the known
+   length (only the visible end is measured; the other follows from the
+   length); with no end in view nothing is measured.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.model.geometry import Shape
+
+
+@dataclass
+class BodyModel:
+    """The vehicle's silhouette in pixels of one camera.
+
+    ``width(u)`` is the full width [px] at ``u`` px from the tail along the
+    axis, blurred by a Gaussian of ``blur_px`` (anti-aliasing, optics and
+    the bilinear resampling of the strip).
+    """
+
+    shape: Shape
+    mm_per_px: float
+    blur_px: float = 0.8
+    step_px: float = 0.05
+    length_px: float = field(init=False)
+    r_max_px: float = field(init=False)
+    r_tail_px: float = field(init=False)
+
+    def __post_init__(self):
+        m_per_px = self.mm_per_px / 1000.0
+        self.length_px = self.shape.length_m / m_per_px
+        self.r_max_px = self.shape.max_radius_m / m_per_px
+        self.r_tail_px = float(self.shape.radius(np.array([0.0]))[0]) / m_per_px
+        pad = 6.0 * self.blur_px + 2.0
+        self._u0 = -pad
+        u = np.arange(-pad, self.length_px + pad + self.step_px, self.step_px)
+        x_m = u * m_per_px
+        w = 2.0 * self.shape.radius(x_m) / m_per_px
+        w[(u < 0) | (u > self.length_px)] = 0.0
+        if self.blur_px > 0:
+            half = int(np.ceil(4 * self.blur_px / self.step_px))
+            k = np.exp(-0.5 * (np.arange(-half, half + 1) * self.step_px / self.blur_px) ** 2)
+            w = np.convolve(w, k / k.sum(), mode="same")
+        self._u = u
+        self._w = w
+        self._dw = np.gradient(w, self.step_px)
+        # second moments of the silhouette area along and across the axis
+        ui = np.arange(0.0, self.length_px, 0.25)
+        wi = 2.0 * self.shape.radius(ui * m_per_px) / m_per_px
+        area = wi.sum() * 0.25
+        uc = (ui * wi).sum() * 0.25 / area
+        self.area_px2 = area
+        self.centroid_u_px = uc
+        self.var_along_px2 = ((ui - uc) ** 2 * wi).sum() * 0.25 / area
+        self.var_across_px2 = (wi ** 3 / 12.0).sum() * 0.25 / area
+
+    def width(self, u: np.ndarray) -> np.ndarray:
+        return np.interp(u, self._u, self._w, left=0.0, right=0.0)
+
+    def dwidth(self, u: np.ndarray) -> np.ndarray:
+        return np.interp(u, self._u, self._dw, left=0.0, right=0.0)
+
+
+@dataclass
+class Detection:
+    """One frame's measurement, image pixels (``u`` column, ``v`` row)."""
+
+    head_px: np.ndarray | None = None      # (u, v) of the nose tip
+    tail_px: np.ndarray | None = None      # (u, v) of the stern-face centre
+    ok: bool = False
+    reason: str = "not_found"
+    length_px: float = float("nan")       # measured tail-to-head distance
+    visible: float = 0.0                  # fraction of the length in usable view
+    fit_rms: float = float("nan")         # width-profile residual RMS / max width
+    contrast: float = float("nan")        # body contrast C [grey levels], signed
+    orientation_margin: float = float("nan")  # cost ratio wrong/right orientation
+
+
+@dataclass
+class Candidate:
+    center: np.ndarray   # (u, v)
+    direction: np.ndarray  # unit (eu, ev), sign arbitrary
+    polarity: int
+    score: float
+    var_along: float
+    var_across: float
+
+
+def _moments_axis(m) -> tuple[np.ndarray, np.ndarray, float, float] | None:
+    if m["m00"] <= 0:
+        return None
+    cu, cv = m["m10"] / m["m00"], m["m01"] / m["m00"]
+    mu20, mu02, mu11 = m["mu20"] / m["m00"], m["mu02"] / m["m00"], m["mu11"] / m["m00"]
+    # principal axis from the covariance matrix [[mu20, mu11], [mu11, mu02]]
+    ang = 0.5 * np.arctan2(2.0 * mu11, mu20 - mu02)
+    tr = mu20 + mu02
+    disc = np.sqrt(max(((mu20 - mu02) / 2.0) ** 2 + mu11 ** 2, 0.0))
+    return (np.array([cu, cv]), np.array([np.cos(ang), np.sin(ang)]),
+            tr / 2.0 + disc, max(tr / 2.0 - disc, 1e-6))
+
+
+def find_candidates(d: np.ndarray, origin: tuple[int, int], sigma: float, body: BodyModel,
+                    contrast: float | None, polarity: int | None,
+                    predicted_center: np.ndarray | None, max_candidates: int = 3,
+                    ) -> list[Candidate]:
+    """Body candidates in the foreground ``d`` (a crop whose corner is ``origin``).
+
+    ``d`` may hold NaN where the camera cannot see the body. Returns at most
+    ``max_candidates`` candidates, best score first.
+    """
+    import cv2
+
+    h, w = d.shape
+    f = int(np.clip(round(body.r_max_px / 3.0), 1, 8))  # body stays >= ~6 px wide
+    dz = np.nan_to_num(d, nan=0.0)
+    if f > 1:
+        hh, ww = h // f, w // f
+        if hh < 2 or ww < 2:
+            return []
+        ds = cv2.resize(dz[:hh * f, :ww * f], (ww, hh), interpolation=cv2.INTER_AREA)
+    else:
+        ds = dz
+    sig = sigma / f
+    thr = 5.0 * sig
+    if contrast is not None and np.isfinite(contrast):
+        thr = max(thr, 0.3 * abs(contrast))
+    else:
+        thr = max(thr, 0.3 * float(np.percentile(np.abs(ds), 99.9)))
+    exp_area = body.area_px2 / f ** 2
+    cands: list[Candidate] = []
+    for pol in ((polarity,) if polarity else (1, -1)):
+        mask = ((pol * ds) > thr).astype(np.uint8)
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        for i in range(1, n):
+            area = stats[i, cv2.CC_STAT_AREA]
+            if area < max(6, 0.08 * exp_area):
+                continue
+            x0, y0 = stats[i, cv2.CC_STAT_LEFT], stats[i, cv2.CC_STAT_TOP]
+            bw, bh = stats[i, cv2.CC_STAT_WIDTH], stats[i, cv2.CC_STAT_HEIGHT]
+            sub = (lab[y0:y0 + bh, x0:x0 + bw] == i).astype(np.uint8)
+            ax = _moments_axis(cv2.moments(sub, binaryImage=True))
+            if ax is None:
+                continue
+            c, e, l1, l2 = ax
+            c = (c + np.array([x0, y0]) + 0.5) * f - 0.5 + np.array(origin)
+            l1 *= f * f
+            l2 *= f * f
+            r_across = l2 / body.var_across_px2
+            if not 0.2 < r_across < 5.0:
+                continue
+            r_along = l1 / body.var_along_px2
+            score = 1.5 * abs(np.log(r_across))
+            score += 2.0 * max(0.0, np.log(r_along)) + 0.4 * max(0.0, -np.log(r_along))
+            score += 0.5 * abs(np.log(area / exp_area))
+            if predicted_center is not None:
+                score += 2.0 * np.hypot(*(c - predicted_center)) / body.length_px
+            cands.append(Candidate(c, e, pol, float(score), float(l1), float(l2)))
+    cands.sort(key=lambda k: k.score)
+    return cands[:max_candidates]
+
+
+def sample_strip(src: np.ndarray, origin: tuple[int, int], center: np.ndarray,
+                 direction: np.ndarray, s_range: tuple[float, float],
+                 t_half: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Resample ``src`` (float32, NaN = unusable) on an axis-aligned grid.
+
+    Returns ``(S, s, t)``: ``S[i, j]`` is the value at image point
+    ``center + s[j] * direction + t[i] * normal`` with ``normal`` the
+    direction turned by +90 deg in (u, v); 1 px spacing; NaN outside ``src``.
+    """
+    import cv2
+
+    eu, ev = float(direction[0]), float(direction[1])
+    s0 = float(np.floor(s_range[0]))
+    ns = int(np.ceil(s_range[1] - s0)) + 1
+    t0 = -float(np.ceil(t_half))
+    nt = int(2 * np.ceil(t_half)) + 1
+    cu = float(center[0]) - origin[0]
+    cv_ = float(center[1]) - origin[1]
+    m = np.array([[eu, -ev, cu + s0 * eu - t0 * (-ev)],
+                  [ev, eu, cv_ + s0 * ev + t0 * eu]], dtype=np.float64)
+    # note: normal n = (-ev, eu); point = c + s e + t n
+    m[0, 2] = cu + s0 * eu + t0 * (-ev)
+    m[1, 2] = cv_ + s0 * ev + t0 * eu
+    S = cv2.warpAffine(src, m, (ns, nt), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                       borderMode=cv2.BORDER_CONSTANT, borderValue=float("nan"))
+    return S, s0 + np.arange(ns), t0 + np.arange(nt)
+
+
+def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: float):
+    """Width w(s) [px], centroid t_c(s) [px] and validity per strip column.
+
+    Coverage is ``pol * d / C`` clipped to [0, 1]: opposite-polarity clutter
+    counts as background, and so does anything far brighter (in the body's
+    polarity) than the body itself, such as a bubble cloud seen around a
+    body that is only a little brighter than the water. Clipping at 1 keeps
+    the shading of the body (a highlight, a darker side) out of the width and
+    the centroid.
+    """
+    inb = np.abs(t) <= band
+    B = S[inb]
+    valid = np.all(np.isfinite(B), axis=0)
+    c = np.where(np.isfinite(B), B, 0.0) / contrast
+    c = np.where(c > BRIGHT_CLUTTER, 0.0, np.clip(c, 0.0, 1.0))
+    # zero-mean noise on the background would bias a clipped sum: count only
+    # pixels that stand out of the noise, or touch a pixel that does
+    thr = min(3.0 * sigma / contrast, 0.5)
+    sure = c > thr
+    near = sure.copy()
+    near[1:] |= sure[:-1]
+    near[:-1] |= sure[1:]
+    c = np.where(near, c, 0.0)
+    w = c.sum(axis=0)
+    tc = np.where(w > 0, (c * t[inb][:, None]).sum(axis=0) / np.maximum(w, 1e-9), 0.0)
+    return w, tc, valid
+
+
+BRIGHT_CLUTTER = 2.5  # coverage above this multiple of the body contrast is not body
+
+
+def _contrast(S: np.ndarray, t: np.ndarray, r_px: float) -> float:
+    """Body contrast [grey levels] of a polarity-corrected strip.
+
+    The 30th percentile of the values near the axis (|t| < r/2) in the columns
+    where the body is widest: a level most of the body's inside exceeds.
+    """
+    core = np.abs(t) <= max(0.5 * r_px, 1.0)
+    Sz = np.nan_to_num(S[core], nan=0.0)
+    colmed = np.median(Sz, axis=0)
+    top = np.percentile(colmed, 95)
+    if not top > 0:
+        return float("nan")
+    cols = colmed >= 0.6 * top
+    return float(np.percentile(Sz[:, cols], 30))
+
+
+def _line_fit(s: np.ndarray, y: np.ndarray, wts: np.ndarray) -> tuple[float, float]:
+    """Robust weighted straight line y = a + b s (two Huber reweightings)."""
+    a = b = 0.0
+    ww = wts.copy()
+    for _ in range(3):
+        sw = ww.sum()
+        if sw <= 0:
+            return 0.0, 0.0
+        sm = (ww * s).sum() / sw
+        ym = (ww * y).sum() / sw
+        var = (ww * (s - sm) ** 2).sum()
+        b = (ww * (s - sm) * (y - ym)).sum() / var if var > 0 else 0.0
+        a = ym - b * sm
+        r = np.abs(y - a - b * s)
+        scale = 1.4826 * np.median(r[wts > 0]) + 0.05
+        ww = wts * np.minimum(1.0, 1.5 * scale / np.maximum(r, 1e-12))
+    return float(a), float(b)
+
+
+@dataclass
+class ProfileFit:
+    s_tail: float
+    scale: float
+    amp: float
+    cost: float
+    rms: float
+    n: int
+
+
+def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray,
+                reverse: bool, fix_scale: bool) -> ProfileFit | None:
+    """Fit ``w(s)`` by ``amp * scale * width((s - s_tail) / scale)`` (head toward +s).
+
+    With ``reverse`` the head points toward -s (the profile is mirrored and
+    the result mapped back: ``s_tail`` is then the tail station in the
+    original coordinates and the head lies at ``s_tail - scale * length``).
+    Gauss-Newton with Huber weights; returns None when there is nothing to fit.
+    """
+    if reverse:
+        s = -s[::-1]
+        w = w[::-1]
+        valid = valid[::-1]
+    sv, wv = s[valid], w[valid]
+    if sv.size < 10:
+        return None
+    # start: best integer shift of the template (scale 1, amplitude 1)
+    L = body.length_px
+    tmpl_u = np.arange(0.0, np.ceil(L) + 1.0)
+    tmpl = body.width(tmpl_u)
+    ws = np.where(valid, w, 0.0)
+    vs = valid.astype(float)
+    c1 = np.correlate(ws, tmpl, mode="full")
+    c2 = np.correlate(vs, tmpl * tmpl, mode="full")
+    cost = c2 - 2.0 * c1
+    # shift k: template starts at strip index k - (len(tmpl) - 1)
+    k = int(np.argmin(cost))
+    st = s[0] + (k - (len(tmpl) - 1))
+    p = np.array([st, 1.0, 1.0])  # s_tail, scale, amp
+    wts = np.ones_like(wv)
+    for it in range(12):
+        u = (sv - p[0]) / p[1]
+        W = body.width(u)
+        dW = body.dwidth(u)
+        m = p[2] * p[1] * W
+        r = wv - m
+        if it >= 2:
+            mad = 1.4826 * np.median(np.abs(r)) + 1e-3
+            wts = np.minimum(1.0, 2.0 * mad / np.maximum(np.abs(r), 1e-12))
+        J = np.empty((sv.size, 3))
+        J[:, 0] = -p[2] * dW
+        J[:, 1] = p[2] * (W - u * dW)
+        J[:, 2] = p[1] * W
+        if fix_scale:
+            J[:, 1] = 0.0
+        A = (J * wts[:, None]).T @ J + 1e-9 * np.eye(3)
+        if fix_scale:
+            A[1, 1] = 1.0
+        g = (J * wts[:, None]).T @ r
+        try:
+            dp = np.linalg.solve(A, g)
+        except np.linalg.LinAlgError:
+            return None
+        dp[0] = np.clip(dp[0], -5.0, 5.0)
+        dp[1] = np.clip(dp[1], -0.05, 0.05)
+        dp[2] = np.clip(dp[2], -0.3, 0.3)
+        p = p + dp
+        if abs(dp[0]) < 1e-3 and abs(dp[1]) < 1e-5:
+            break
+    u = (sv - p[0]) / p[1]
+    r = wv - p[2] * p[1] * body.width(u)
+    # robust cost over the columns the body covers plus a margin
+    near = (u > -0.1 * L) & (u < 1.1 * L)
+    rn = r[near] if near.any() else r
+    rms = float(np.sqrt(np.mean(rn ** 2)))
+    costv = float(np.mean(np.minimum(rn ** 2, (0.25 * 2 * body.r_max_px) ** 2)))
+    st = p[0]
+    if reverse:
+        st = -st
+    return ProfileFit(float(st), float(p[1]), float(p[2]), costv, rms, int(near.sum()))
+
+
+@dataclass
+class FrameContext:
+    """Per-camera constants of the measurement."""
+
+    body: BodyModel
+    image_shape: tuple[int, int]          # (rows, cols)
+    usable_rows: tuple[float, float]      # v range where the body can be seen
+    min_fit_quality: float = 0.12         # max fit_rms (relative to max width) for ok
+
+
+def _inside(ctx: FrameContext, pts: np.ndarray, margin: float = 1.0) -> np.ndarray:
+    h, w = ctx.image_shape
+    v_lo, v_hi = ctx.usable_rows
+    return ((pts[:, 0] >= margin - 0.5) & (pts[:, 0] <= w - 0.5 - margin)
+            & (pts[:, 1] >= max(v_lo, -0.5) + margin) & (pts[:, 1] <= min(v_hi, h - 0.5) - margin))
+
+
+def visible_fraction(ctx: FrameContext, tail: np.ndarray, head: np.ndarray) -> float:
+    """Fraction of the body length whose whole cross-section lies in usable view."""
+    body = ctx.body
+    x = np.linspace(0.0, 1.0, 101)
+    axis = head - tail
+    L = np.hypot(*axis)
+    if L <= 0:
+        return 0.0
+    e = axis / L
+    n = np.array([-e[1], e[0]])
+    r = body.width(x * body.length_px) / 2.0 + 1.0
+    c = tail[None, :] + x[:, None] * axis[None, :]
+    ok = _inside(ctx, c + r[:, None] * n) & _inside(ctx, c - r[:, None] * n)
+    return float(ok.mean())
+
+
+def _move_axis(c: np.ndarray, e: np.ndarray, a: float, b: float):
+    """Put the axis on the fitted centre line t = a + b s of the strip."""
+    n = np.array([-e[1], e[0]])
+    ang = np.arctan(b)
+    return c + a * n, np.cos(ang) * e + np.sin(ang) * n
+
+
+def _edge_midpoints(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = 3.0):
+    """Midpoint of the two silhouette edges per strip column [px] and its weight.
+
+    Each edge is the sub-pixel extremum of ``|dS/dt|`` within ``win`` px of
+    the expected edge ``t = -r_exp`` (lower) and ``t = +r_exp`` (upper); the
+    location of the steepest grey-level change of a blurred step does not
+    depend on the step's height, hence on the shading. Columns without two
+    clear edges get weight 0.
+    """
+    Sz = np.nan_to_num(S, nan=0.0)
+    G = np.abs(np.diff(Sz, axis=0))                   # at t + 0.5
+    tg = t[:-1] + 0.5
+    nt, ns = G.shape
+    cols = np.arange(ns)
+    out = []
+    for sign in (-1.0, 1.0):
+        target = sign * r_exp                          # expected edge per column
+        d = np.abs(tg[:, None] - target[None, :])
+        Gw = np.where(d <= win, G, -1.0)
+        i = np.argmax(Gw, axis=0)
+        g0 = Gw[i, cols]
+        im = np.clip(i - 1, 0, nt - 1)
+        ip = np.clip(i + 1, 0, nt - 1)
+        gm, gp = G[im, cols], G[ip, cols]
+        den = gm - 2.0 * g0 + gp
+        off = np.where(den < 0, 0.5 * (gm - gp) / np.where(den < 0, den, -1.0), 0.0)
+        off = np.clip(off, -0.5, 0.5)
+        out.append((tg[i] + off, np.maximum(g0, 0.0)))
+    (lo, glo), (hi, ghi) = out
+    mid = 0.5 * (lo + hi)
+    strength = np.minimum(glo, ghi)
+    return mid, strength
+
+
+def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: float,
+            center: np.ndarray, direction: np.ndarray, polarity: int,
+            contrast: float | None, head_prior: np.ndarray | None) -> Detection:
+    """Measure the body around an axis estimate (steps 3-4 of the module doc).
+
+    ``src`` is the foreground ``d`` (float32, NaN where unusable) of a crop
+    with corner ``origin``; ``head_prior`` is the predicted head position
+    (or None) used when the profile does not tell nose from stern.
+    """
+    body = ctx.body
+    L = body.length_px
+    e = np.asarray(direction, float) / np.hypot(*direction)
+    c = np.asarray(center, float)
+    s_half = L + 2.0 * body.r_max_px + 8.0
+    band = 1.25 * body.r_max_px + 3.0
+    t_half = 1.6 * body.r_max_px + 8.0
+    C = contrast
+    # pass 1: intensity centroids put the axis within a fraction of a pixel
+    for it in range(2):
+        S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
+        S = polarity * S
+        if C is None or not np.isfinite(C) or it == 0:
+            Cn = _contrast(S, t, body.r_max_px)
+            if np.isfinite(Cn) and Cn > 3.0 * sigma:
+                C = Cn
+            elif C is None or not np.isfinite(C):
+                return Detection(reason="no_contrast")
+        w, tc, valid = _profile(S, t, C, t_half if it == 0 else band, sigma)
+        wmax = np.percentile(np.where(valid, w, 0.0), 98)
+        if not wmax > 0.2 * body.r_max_px:
+            return Detection(reason="not_found")
+        sel = valid & (w > 0.5 * wmax)
+        if sel.sum() < 5:
+            return Detection(reason="not_found")
+        a, b = _line_fit(s[sel], tc[sel], w[sel])
+        c, e = _move_axis(c, e, a, b)
+    # pass 2: the shading of a round body biases intensity centroids toward
+    # its darker (or brighter) side; the midpoints of its two edges do not
+    # depend on the shading. Edges are searched near the fitted silhouette.
+    for it in range(2):
+        S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
+        S = polarity * S
+        w, tc, valid = _profile(S, t, C, band, sigma)
+        fwd = fit_profile(body, s, w, valid, reverse=False, fix_scale=False)
+        rev = fit_profile(body, s, w, valid, reverse=True, fix_scale=False)
+        fits = [(f, rv) for f, rv in ((fwd, False), (rev, True)) if f is not None]
+        if not fits:
+            return Detection(reason="not_found")
+        f0, rv0 = min(fits, key=lambda o: o[0].cost)
+        u = (s - f0.s_tail) * (-1.0 if rv0 else 1.0) / f0.scale
+        r_exp = 0.5 * f0.scale * body.width(u)
+        mid, strength = _edge_midpoints(S, t, r_exp)
+        sel = valid & (r_exp > 3.0) & (strength > 0)
+        if sel.sum() < 5:
+            break
+        a, b = _line_fit(s[sel], mid[sel], strength[sel])
+        c, e = _move_axis(c, e, a, b)
+        if abs(a) < 0.02 and abs(b) < 1e-4:
+            break
+    S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
+    S = polarity * S
+    w, tc, valid = _profile(S, t, C, band, sigma)
+    fwd = fit_profile(body, s, w, valid, reverse=False, fix_scale=False)
+    rev = fit_profile(body, s, w, valid, reverse=True, fix_scale=False)
+    fits = [f for f in (fwd, rev) if f is not None]
+    if not fits:
+        return Detection(reason="not_found")
+
+    def ends(fit: ProfileFit, reverse: bool):
+        sh = fit.s_tail - fit.scale * L if reverse else fit.s_tail + fit.scale * L
+        return c + fit.s_tail * e, c + sh * e
+
+    def col_valid(s0: float) -> bool:
+        j = int(round(s0 - s[0]))
+        lo, hi = max(j - 3, 0), min(j + 4, len(s))
+        return hi > lo and bool(valid[lo:hi].all())
+
+    # orientation: profile first, continuity in time when the profile is unsure
+    opts = []
+    for f, rv in ((fwd, False), (rev, True)):
+        if f is not None:
+            opts.append((f, rv))
+    opts.sort(key=lambda o: o[0].cost)
+    margin = (opts[1][0].cost / max(opts[0][0].cost, 1e-9)) if len(opts) == 2 else np.inf
+    best, rv = opts[0]
+    if head_prior is not None and len(opts) == 2 and margin < 1.5:
+        d_best = np.hypot(*(ends(best, rv)[1] - head_prior))
+        d_other = np.hypot(*(ends(*opts[1])[1] - head_prior))
+        if d_other < d_best:
+            best, rv = opts[1]
+            margin = 1.0 / margin
+    tail, head = ends(best, rv)
+    tail_seen = col_valid(best.s_tail)
+    head_seen = col_valid(best.s_tail - best.scale * L if rv else best.s_tail + best.scale * L)
+    vis = visible_fraction(ctx, tail, head)
+    det = Detection(contrast=float(polarity * C), orientation_margin=float(margin))
+    if vis < 0.999 or not (tail_seen and head_seen):
+        # one end out of view: refit with the known length, measure the visible end
+        if not (tail_seen or head_seen):
+            det.visible = vis
+            det.reason = "no_end_visible"
+            return det
+        fixed = fit_profile(body, s, w, valid, reverse=rv, fix_scale=True)
+        if fixed is None:
+            det.reason = "not_found"
+            return det
+        best = fixed
+        tail, head = ends(best, rv)
+        vis = visible_fraction(ctx, tail, head)
+        det.reason = "partly_visible"
+    det.tail_px = tail
+    det.head_px = head
+    det.length_px = float(best.scale * L)
+    det.visible = vis
+    det.fit_rms = float(best.rms / (2.0 * body.r_max_px))
+    if det.reason == "partly_visible":
+        det.ok = False
+    elif det.fit_rms > ctx.min_fit_quality:
+        det.reason = "poor_fit"
+    elif abs(best.scale - 1.0) > 0.05:
+        det.reason = "length_mismatch"
+    elif margin < 1.05:
+        det.reason = "orientation_unsure"
+    else:
+        det.ok = True
+        det.reason = ""
+    return det

@@ -1,0 +1,379 @@
+"""Track head, tail, CG and slope through a video (the ``track`` stage).
+
+See :mod:`pipeline.vision` for the API and the output columns.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.config import Camera, Vehicle
+from pipeline.errors import InputError
+from pipeline.kinematics import cg_and_slope
+from pipeline.model.geometry import Shape
+from pipeline.vision.background import gain_and_noise, median_background, sparse_grid
+from pipeline.vision.detect import BodyModel, Detection, FrameContext, find_candidates, measure
+from pipeline.vision.video import FrameReader, fps_disagreement, probe
+
+COLUMNS = ["t_s", "frame", "head_x_mm", "head_y_mm", "tail_x_mm", "tail_y_mm",
+           "cg_x_mm", "cg_y_mm", "slope_deg", "ok"]
+EXTRA_COLUMNS = ["reason", "visible", "length_mm", "head_u_px", "head_v_px",
+                 "tail_u_px", "tail_v_px", "fit_rms", "contrast"]
+
+# frames kept in memory for the background model and the measurement; above
+# this the video is decoded twice (background pool first, then measurement)
+MEMORY_BUDGET_BYTES = 3 << 30
+BACKGROUND_POOL = 31
+
+
+def vehicle_shape(vehicle: Vehicle) -> Shape:
+    """The vehicle's shape: its table when given, else the paper's body scaled."""
+    if vehicle.shape_csv is None:
+        return Shape.paper(vehicle.length_m)
+    import pandas as pd
+
+    try:
+        tab = pd.read_csv(vehicle.shape_csv)
+        x, r = tab.iloc[:, 0].to_numpy(float), tab.iloc[:, 1].to_numpy(float)
+        return Shape.from_table(x, r, name=Path(vehicle.shape_csv).stem)
+    except (OSError, ValueError, IndexError) as exc:
+        raise InputError(f"{vehicle.shape_csv}: cannot read the shape table ({exc})") from None
+
+
+def medium_of(camera: Camera) -> str:
+    """'water' for a camera whose name says it is under water, else 'air'."""
+    return "water" if "under" in camera.name.lower() else "air"
+
+
+def usable_rows(camera: Camera, height: int, medium: str) -> tuple[float, float]:
+    """Image rows (v range) where the body can be seen by this camera.
+
+    Under water the free surface at ``water_line_y_mm`` is a mirror seen from
+    below: above it lies the inverted reflection, never the body. On shore
+    the body is hidden below the water line. A line out of the picture
+    leaves the whole picture usable.
+    """
+    v_wl = camera.origin_px[1] - camera.water_line_y_mm / camera.mm_per_px
+    if medium == "water":
+        return (max(v_wl + 1.0, -0.5), height - 0.5)
+    return (-0.5, min(v_wl - 1.0, height - 0.5))
+
+
+@dataclass
+class _Tracker:
+    ctx: FrameContext
+    polarity: int | None = None
+    contrast: float | None = None
+    last: list | None = None  # [(frame, head_px, tail_px)] of the last good measurements
+
+    def predict(self, k: int):
+        if not self.last:
+            return None
+        if len(self.last) == 1:
+            _, h, t = self.last[-1]
+            return h, t
+        (k1, h1, t1), (k2, h2, t2) = self.last[-2], self.last[-1]
+        a = (k - k2) / (k2 - k1)
+        if a > 6:  # too far to extrapolate
+            return h2, t2
+        return h2 + a * (h2 - h1), t2 + a * (t2 - t1)
+
+    def step(self, k: int, d: np.ndarray, sigma: float) -> Detection:
+        body = self.ctx.body
+        pred = self.predict(k)
+        tried = []
+        if pred is not None and self.polarity is not None:
+            h, t = pred
+            det = measure(self.ctx, d, (0, 0), sigma, (h + t) / 2.0, h - t, self.polarity,
+                          self.contrast, h)
+            tried.append(det)
+            if det.head_px is not None and self._plausible(det, pred):
+                return self._accept(k, det)
+        center = None if pred is None else (pred[0] + pred[1]) / 2.0
+        cands = find_candidates(d, (0, 0), sigma, body, self.contrast, self.polarity, center)
+        if not cands and self.polarity is not None:
+            cands = find_candidates(d, (0, 0), sigma, body, None, None, center)
+        for cand in cands:
+            det = measure(self.ctx, d, (0, 0), sigma, cand.center, cand.direction,
+                          cand.polarity, None, None if pred is None else pred[0])
+            tried.append(det)
+            if det.head_px is not None:
+                if self.polarity is None or cand.polarity == self.polarity or det.ok:
+                    self.polarity = cand.polarity
+                    return self._accept(k, det)
+        for det in tried:
+            if det.head_px is not None:
+                return det
+        return tried[0] if tried else Detection()
+
+    def _plausible(self, det: Detection, pred) -> bool:
+        h, t = pred
+        tol = 0.25 * self.ctx.body.length_px
+        return (np.hypot(*(det.head_px - h)) < tol and np.hypot(*(det.tail_px - t)) < tol
+                and det.fit_rms < 2 * self.ctx.min_fit_quality)
+
+    def _accept(self, k: int, det: Detection) -> Detection:
+        if det.ok or det.reason == "partly_visible":
+            self.last = (self.last or [])[-1:] + [(k, det.head_px, det.tail_px)]
+        if det.ok and np.isfinite(det.contrast):
+            self.contrast = abs(det.contrast)
+        return det
+
+
+def _foreground(frame: np.ndarray, bg: np.ndarray, grid, rows: tuple[float, float]):
+    gain, sigma = gain_and_noise(frame, bg, grid)
+    d = frame.astype(np.float32) - np.float32(gain) * bg
+    h = frame.shape[0]
+    lo = int(np.ceil(rows[0]))
+    hi = int(np.floor(rows[1])) + 1
+    if lo > 0:
+        d[:min(lo, h)] = np.nan
+    if hi < h:
+        d[max(hi, 0):] = np.nan
+    return d, sigma
+
+
+def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
+                every: int | None = None, overlay: str | Path | None = None,
+                quiet: bool = True, medium: str | None = None):
+    """Track the body through ``video_path``; one row per sampled frame.
+
+    Parameters
+    ----------
+    video_path : path
+        The video (any format OpenCV's FFmpeg backend decodes).
+    camera : pipeline.config.Camera
+        Scale ``mm_per_px``, origin ``origin_px`` [px], ``fps`` [1/s], ``t0_s``
+        [s], ``sample_every``, ``travel``, ``water_line_y_mm``.
+    vehicle : pipeline.config.Vehicle
+        Length, CG station (Eq. 21) and optional shape table.
+    every : int, optional
+        Sample every ``every``-th decoded frame (default ``camera.sample_every``).
+    overlay : path, optional
+        Write the detection overlay: a ``.mp4``/``.avi`` video of the sampled
+        frames, or a folder of PNG images (one per sampled frame).
+    quiet : bool
+        No progress bar on stderr.
+    medium : 'air' or 'water', optional
+        Where the camera looks; default from the camera name
+        (:func:`medium_of`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``COLUMNS`` then ``EXTRA_COLUMNS``; ``df.attrs`` holds
+        ``frames_decoded``, ``frames_in_header``, ``fps_file``, ``warnings``.
+    """
+    import pandas as pd
+
+    from pipeline.progress import Progress
+
+    video_path = Path(video_path)
+    every = int(camera.sample_every if every is None else every)
+    if every < 1:
+        raise InputError(f"--every must be >= 1, got {every}")
+    info = probe(video_path)
+    notes = []
+    msg = fps_disagreement(info, camera.fps)
+    if msg:
+        notes.append(msg)
+        warnings.warn(msg, stacklevel=2)
+    medium = medium or medium_of(camera)
+    shape = vehicle_shape(vehicle)
+    body = BodyModel(shape, camera.mm_per_px)
+
+    n_hdr = info.n_frames
+    frame_bytes = max(info.width * info.height, 1)
+    n_sampled_est = (n_hdr + every - 1) // every if n_hdr else 0
+    single_pass = n_sampled_est * frame_bytes <= MEMORY_BUDGET_BYTES
+    pool_stride = max(1, (n_hdr // BACKGROUND_POOL) if n_hdr else 10)
+
+    kept: dict[int, np.ndarray] = {}
+    pool: list[np.ndarray] = []
+    bar_total = n_hdr * (1 if single_pass else 2) + (n_sampled_est or 0)
+    with Progress(bar_total or None, f"track {camera.name}", enabled=not quiet) as bar:
+        def want_first(k: int) -> bool:
+            bar.update()
+            return (single_pass and k % every == 0) or k % pool_stride == 0
+
+        reader = FrameReader(video_path, want_first)
+        for k, img in reader:
+            if k % pool_stride == 0:
+                pool.append(img)
+            if single_pass and k % every == 0:
+                kept[k] = img
+        n_dec = reader.decoded
+        if n_dec == 0:
+            raise InputError(f"{video_path}: no frame decodes")
+        if n_hdr and n_dec < n_hdr:
+            m = (f"{video_path}: truncated or damaged: {n_dec} of {n_hdr} frames decode; "
+                 f"tracking those")
+            notes.append(m)
+            warnings.warn(m, stacklevel=2)
+        bg = median_background(pool, BACKGROUND_POOL)
+        del pool
+
+        def frames():
+            if single_pass:
+                for k in sorted(kept):
+                    yield k, kept.pop(k)
+            else:
+                r2 = FrameReader(video_path, lambda k: (bar.update() or True) and k % every == 0)
+                yield from r2
+
+        over = (_OverlaySink(overlay, camera, vehicle.cg_from_tail_m / vehicle.length_m)
+                if overlay is not None else None)
+        df = track_frames(frames(), bg, camera, vehicle, medium=medium, sink=over,
+                          progress=bar)
+    if not np.isfinite(df["head_x_mm"].to_numpy(float)).any():
+        raise InputError(f"{video_path}: no body found in any of the {len(df)} sampled frames")
+    df.attrs.update(frames_decoded=int(n_dec), frames_in_header=int(n_hdr),
+                    fps_file=float(info.fps), every=every, medium=medium,
+                    warnings=notes)
+    return df
+
+
+def track_frames(frames, background: np.ndarray, camera: Camera, vehicle: Vehicle,
+                 medium: str | None = None, sink=None, progress=None):
+    """Track an iterable of ``(frame_index, grey uint8 image)`` against ``background``.
+
+    The core of :func:`track_video` without the file handling: the caller
+    supplies the frames (in increasing index order) and the background model
+    (:func:`pipeline.vision.background.median_background`). ``sink`` (with
+    ``add(k, image, detection)``, ``close()``, ``abort()``) receives every
+    frame's detection. Returns the track table (see :mod:`pipeline.vision`).
+    """
+    medium = medium or medium_of(camera)
+    body = BodyModel(vehicle_shape(vehicle), camera.mm_per_px)
+    h, w = background.shape
+    ctx = FrameContext(body, (h, w), usable_rows(camera, h, medium))
+    grid = sparse_grid((h, w))
+    tracker = _Tracker(ctx)
+    dets: list[tuple[int, Detection]] = []
+    try:
+        for k, img in frames:
+            if img.shape != background.shape:
+                raise InputError(f"frame {k}: size {img.shape} differs from the first frames "
+                                 f"{background.shape}")
+            d, sigma = _foreground(img, background, grid, ctx.usable_rows)
+            det = tracker.step(k, d, sigma)
+            dets.append((k, det))
+            if sink is not None:
+                sink.add(k, img, det)
+            if progress is not None:
+                progress.update()
+        if sink is not None:
+            sink.close()
+    except BaseException:
+        if sink is not None:
+            sink.abort()
+        raise
+    return _table(dets, camera, vehicle, body)
+
+
+def px_to_mm(camera: Camera, uv: np.ndarray) -> np.ndarray:
+    """World frame of ``docs/formats.md``: x = (u - u0) mpp, y = (v0 - v) mpp [mm]."""
+    u0, v0 = camera.origin_px
+    uv = np.asarray(uv, float)
+    return np.stack([(uv[..., 0] - u0) * camera.mm_per_px,
+                     (v0 - uv[..., 1]) * camera.mm_per_px], axis=-1)
+
+
+def _table(dets, camera: Camera, vehicle: Vehicle, body: BodyModel):
+    import pandas as pd
+
+    n = len(dets)
+    head = np.full((n, 2), np.nan)
+    tail = np.full((n, 2), np.nan)
+    for i, (_, det) in enumerate(dets):
+        if det.head_px is not None:
+            head[i] = det.head_px
+            tail[i] = det.tail_px
+    frames = np.array([k for k, _ in dets], dtype=int)
+    head_mm = px_to_mm(camera, head)
+    tail_mm = px_to_mm(camera, tail)
+    # Eqs. 21-22 with the run's own CG station; slope unwrapped along the track
+    cg_mm, slope = cg_and_slope(head_mm, tail_mm, vehicle.cg_from_tail_m / vehicle.length_m,
+                                travel=camera.travel, unwrap=True)
+    df = pd.DataFrame({
+        "t_s": camera.t0_s + frames / camera.fps,
+        "frame": frames,
+        "head_x_mm": head_mm[:, 0], "head_y_mm": head_mm[:, 1],
+        "tail_x_mm": tail_mm[:, 0], "tail_y_mm": tail_mm[:, 1],
+        "cg_x_mm": cg_mm[:, 0], "cg_y_mm": cg_mm[:, 1],
+        "slope_deg": slope,
+        "ok": np.array([int(det.ok) for _, det in dets], dtype=int),
+        "reason": [det.reason for _, det in dets],
+        "visible": [round(det.visible, 4) for _, det in dets],
+        "length_mm": [det.length_px * camera.mm_per_px for _, det in dets],
+        "head_u_px": head[:, 0], "head_v_px": head[:, 1],
+        "tail_u_px": tail[:, 0], "tail_v_px": tail[:, 1],
+        "fit_rms": [det.fit_rms for _, det in dets],
+        "contrast": [det.contrast for _, det in dets],
+    })
+    return df
+
+
+class _OverlaySink:
+    """Collect overlay frames into a video or a folder of PNG files (atomically)."""
+
+    def __init__(self, target, camera: Camera, cg_fraction: float | None = None):
+        self.target = Path(target)
+        self.camera = camera
+        self.cg_fraction = cg_fraction
+        self.is_video = self.target.suffix.lower() in (".mp4", ".avi", ".mkv", ".mov")
+        self.writer = None
+        self._tmp = None
+        self._files: list[tuple[Path, Path]] = []
+        self._ctx = None
+        if not self.is_video:
+            self.target.mkdir(parents=True, exist_ok=True)
+
+    def add(self, k: int, gray: np.ndarray, det: Detection) -> None:
+        import cv2
+
+        from pipeline.vision.overlay import draw_detection
+
+        img = draw_detection(gray, det.head_px, det.tail_px, ok=det.ok,
+                             cg_fraction=self.cg_fraction,
+                             label=f"frame {k} {det.reason}")
+        if self.is_video:
+            if self.writer is None:
+                from pipeline.ioutil import atomic_path
+
+                self._ctx = atomic_path(self.target)
+                self._tmp = self._ctx.__enter__()
+                fourcc = cv2.VideoWriter_fourcc(*("mp4v" if self.target.suffix.lower() != ".avi"
+                                                  else "MJPG"))
+                self.writer = cv2.VideoWriter(str(self._tmp), fourcc, 25.0,
+                                              (img.shape[1], img.shape[0]))
+                if not self.writer.isOpened():
+                    raise InputError(f"{self.target}: cannot write the overlay video")
+            self.writer.write(img)
+        else:
+            from pipeline.ioutil import atomic_path
+
+            path = self.target / f"frame_{k:06d}.png"
+            with atomic_path(path) as tmp:
+                if not cv2.imwrite(str(tmp), img):
+                    raise InputError(f"{path}: cannot write the overlay image")
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.release()
+            self._ctx.__exit__(None, None, None)
+            self.writer = None
+
+    def abort(self) -> None:
+        if self.writer is not None:
+            self.writer.release()
+            self.writer = None
+            try:
+                self._ctx.__exit__(RuntimeError, RuntimeError("aborted"), None)
+            except RuntimeError:
+                pass
