@@ -250,12 +250,19 @@ def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
     fps = 1000.0
     hi = 8.0 / scale
     # on shore: flight window before entry and 20 ms after
-    n_on = int(round((on_window + 0.02) * fps))
-    t0_on = -round(on_window * fps) / fps
     w, h = (max(64, int(round(size_on[0] * scale))), max(64, int(round(size_on[1] * scale))))
-    times_on = np.linspace(t0_on, 0.0, 64)
-    mm_on, ux_on, vy_on = _place(truth, times_on, w, h, on_travel, 24 * scale, rng, 20 * scale,
-                                 2.0, hi)
+    while True:  # the longest flight window (up to on_window) that fits at <= 8 mm/px
+        t0_on = -round(on_window * fps) / fps
+        try:
+            mm_on, ux_on, vy_on = _place(truth, np.linspace(t0_on, 0.0, 64), w, h, on_travel,
+                                         24 * scale, np.random.default_rng([seed, 1]),
+                                         20 * scale, 2.0, hi)
+            break
+        except ValueError:
+            if on_window <= 0.03:
+                raise
+            on_window = round(on_window - 0.01, 3)
+    n_on = int(round(-t0_on * fps)) + 20
     look_on = dict(LOOKS[on_look], name=on_look)
     origin_on = (float(round(w * rng.uniform(0.04, 0.12))), float(round(h * rng.uniform(0.86, 0.95))))
     cams = {"onshore": SynthCamera("onshore", w, h, mm_on, on_travel, ux_on, vy_on, origin_on, fps,
