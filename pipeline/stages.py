@@ -394,7 +394,7 @@ def camera_slice(cfg: RunConfig, name: str) -> dict:
 
 def do_track(cfg: RunConfig, name: str, out: Path, quiet: bool) -> None:
     """Track one camera's video (pipeline.vision) -> track_<name>.csv."""
-    from pipeline.vision import track_video
+    from pipeline.vision.track import track_video
 
     cam = cfg.camera(name)
     require_file(cam.video, f"[camera.{name}] video")
@@ -451,6 +451,30 @@ def entry_covariance(es: dict) -> tuple[np.ndarray, np.ndarray] | None:
     if all(s is not None for s in stds):
         return mean, np.diag(np.asarray(stds, float) ** 2)
     return None
+
+
+def do_accel(cfg: RunConfig, es_json: Path, out_csv: Path, out_summary: Path,
+             cfc: int | None) -> None:
+    """Accelerometer log -> CFC-filtered table on the water-entry time base (pipeline.sensors).
+
+    Time base: the log's nominal entry time (its metadata) shifted by the
+    measured ``t_in_s`` of the on-shore regression (0 for a published state).
+    """
+    import pandas as pd
+
+    from pipeline.sensors import DEFAULT_CFC, process_accel, read_accel_mcap
+
+    acc = cfg.accelerometer
+    es = read_json(es_json, "entry state")
+    cls = cfc if cfc is not None else (acc.cfc if acc.cfc else DEFAULT_CFC)
+    log = read_accel_mcap(require_file(acc.mcap, "[accelerometer] mcap"), acc.topic)
+    res = process_accel(log, cls, t_in_s=track_shift_s(es))
+    summary = dict(res.summary)
+    summary["mcap"] = _rel_to_run(cfg, acc.mcap)
+    summary["run"] = cfg.name
+    summary["sensor_from_tail_m"] = acc.sensor_from_tail_m
+    write_csv(out_csv, pd.DataFrame(res.columns()))
+    write_json(out_summary, clean_json(summary))
 
 
 def do_frames(cfg: RunConfig, name: str, track_csv: Path, out: Path) -> None:
@@ -829,12 +853,17 @@ ASSUMPTIONS = [
 ]
 
 
-def _read_png_rgb(path: Path):
+def _read_png_rgb(path: Path, max_px: int = 640):
     import cv2
 
     img = cv2.imdecode(np.frombuffer(path.read_bytes(), np.uint8), cv2.IMREAD_COLOR)
     if img is None:
         raise InputError(f"{path}: not a readable PNG image")
+    h, w = img.shape[:2]
+    if max(h, w) > max_px:  # the report shows it a few inches wide
+        f = max_px / max(h, w)
+        img = cv2.resize(img, (max(1, round(w * f)), max(1, round(h * f))),
+                         interpolation=cv2.INTER_AREA)
     return img[:, :, ::-1].copy()
 
 
@@ -1048,8 +1077,17 @@ def validate(run_dir, root=None, processed=None, reports=None, opts: Options | N
     paths = Paths.for_run(cfg.root, root, processed, reports)
     paths.processed.mkdir(parents=True, exist_ok=True)
     runner = Runner(paths.processed, paths.root, force=opts.force, quiet=opts.quiet, log=log)
+    needed_by = {"video.onshore": "track_onshore", "video.underwater": "track_underwater",
+                 "accelerometer": "accel", "reference.table": "compare",
+                 "vehicle.shape_csv": "simulate"}
     for label, p in run_inputs(cfg).items():
-        require_file(p, label)
+        if not p.is_file():
+            sec, _, key = label.rpartition(".")
+            what = {"video.onshore": "[camera.onshore] video",
+                    "video.underwater": "[camera.underwater] video",
+                    "accelerometer": "[accelerometer] mcap"}.get(label, f"[{sec}] {key}")
+            raise InputError(f"stage {needed_by.get(label, 'validate')}: {p}: input file not "
+                             f"found ({what} of {cfg.path.name})")
     for st in build_stages(cfg, paths, opts):
         if st.name == "monte_carlo":
             es = read_json(paths.p("entry_state.json"), "entry state")
