@@ -23,14 +23,25 @@ class _Numpy:
     abs = staticmethod(np.abs)
     sign = staticmethod(np.sign)
     where = staticmethod(np.where)
-    clip = staticmethod(np.clip)
     minimum = staticmethod(np.minimum)
     maximum = staticmethod(np.maximum)
 
     @staticmethod
+    def clip(x, lo, hi):
+        return np.minimum(np.maximum(x, lo), hi)
+
+    @staticmethod
     def integrals(tables, x):
         """Cumulative immersion integrals at x, indexable by quantity first."""
+        x = np.asarray(x, float)
+        if x.ndim == 1:
+            return tables.eval_rows(x)
         return np.moveaxis(tables.eval(x), -1, 0)
+
+    @staticmethod
+    def integrals_r2(tables, x):
+        """(integrals at x, R(x)^2) for a 1-D array x."""
+        return tables.eval_rows(np.asarray(x, float), with_r2=True)
 
     @staticmethod
     def slopes(tables, x):
@@ -81,6 +92,10 @@ class _Python:
     @staticmethod
     def slopes(tables, x):
         return tables.slope_scalar(x)
+
+    @staticmethod
+    def integrals_r2(tables, x):
+        return tables.eval_scalar(x), tables.section_r2_scalar(x)
 
     @staticmethod
     def section_r2(tables, x):

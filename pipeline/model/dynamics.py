@@ -371,8 +371,8 @@ def derivative(t, state, p: Params, xp=NP):
     s = xp.sin(th)
     c = xp.cos(th)
     a, b, da, db = wetted_interval(state, p, xp)
-    fa = xp.integrals(p.tables, a)
-    fb = xp.integrals(p.tables, b)
+    fa, r2a = xp.integrals_r2(p.tables, a)
+    fb, r2b = xp.integrals_r2(p.tables, b)
     xcg = p.x_cg
     # Eq. 13 about the CG: rho pi int R^2 xi^k, xi = x - x_cg (erratum 7)
     i0 = fb[Q_R2_0] - fa[Q_R2_0]
@@ -384,8 +384,6 @@ def derivative(t, state, p: Params, xp=NP):
     l66 = kpi * (i2 - 2.0 * xcg * i1 + xcg * xcg * i0)
     # Eq. 14 (erratum 8): sectional added mass rho pi R^2 at the moving ends
     # of the wetted interval, times xi^k, times the rates of the ends
-    r2a = xp.section_r2(p.tables, a)
-    r2b = xp.section_r2(p.tables, b)
     xia = a - xcg
     xib = b - xcg
     ga = kpi * r2a * da

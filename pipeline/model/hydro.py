@@ -122,8 +122,56 @@ class ImmersionTables:
         self.lateral_integral = float(self.total[Q_R1_0])   # int_0^L R dx [m^2]
         self.max_radius_m = float(shape.max_radius_m)
         self._n = x.size - 1
+        # batch path: coefficients as rows (28, n) and a uniform look-up grid
+        # that maps a station to its panel without a bisection
+        self._coef_flat = np.ascontiguousarray(coef.reshape(x.size - 1, 28))
+        self._r2_ends = (float(coef[0, 1, Q_R2_0]),
+                         float(self.section_r2(np.array([self.length_m]))[0]))
+        h_min = float(np.min(h))
+        m = int(np.ceil(self.length_m / h_min)) * 2
+        self._lut = None
+        if m <= 2_000_000:
+            cells = np.arange(m + 1) * (self.length_m / m)
+            lo = np.clip(np.searchsorted(x, cells, side="right") - 1, 0, self._n - 1)
+            if np.all(np.diff(lo) <= 1):       # at most one node inside any cell
+                self._lut = lo
+                self._lut_scale = m / self.length_m
+                self._lut_m = m
 
     # -- vectorised ---------------------------------------------------------
+    def _panel(self, x: np.ndarray) -> np.ndarray:
+        """Panel index of stations x (already clipped to [0, L])."""
+        if self._lut is None:
+            return np.clip(np.searchsorted(self.nodes, x, side="right") - 1, 0, self._n - 1)
+        k = np.minimum((x * self._lut_scale).astype(np.intp), self._lut_m)
+        i = self._lut[k]
+        nxt = self.nodes[np.minimum(i + 1, self._n)]
+        return np.minimum(i + (x >= nxt), self._n - 1)
+
+    def eval_rows(self, x: np.ndarray, with_r2: bool = False):
+        """Batch form of :meth:`eval` for a 1-D array x: rows (7, N).
+
+        With ``with_r2`` also returns R(x)^2 (N,), the slope of int R^2.
+        """
+        x = np.minimum(np.maximum(x, 0.0), self.length_m)
+        lo, hi = x.min(initial=np.inf), x.max(initial=-np.inf)
+        if lo >= self.length_m or hi <= 0.0:             # all at one end: no gather
+            end = self.total if lo >= self.length_m else np.zeros(7)
+            f = np.repeat(end[:, None], x.size, axis=1)
+            if not with_r2:
+                return f
+            r2_end = self._r2_ends[1] if lo >= self.length_m else self._r2_ends[0]
+            return f, np.full(x.size, r2_end)
+        i = self._panel(x)
+        t = x - self.nodes[i]
+        c = np.take(self._coef_flat, i, axis=0)             # (N, 28)
+        tt = t[:, None]
+        f = (c[:, 0:7] + tt * (c[:, 7:14] + tt * (c[:, 14:21] + tt * c[:, 21:28]))).T
+        if not with_r2:
+            return f
+        r2 = c[:, 7 + Q_R2_0] + t * (2.0 * c[:, 14 + Q_R2_0] + 3.0 * t * c[:, 21 + Q_R2_0])
+        return f, r2
+
     def _locate(self, x):
         x = np.clip(np.asarray(x, float), 0.0, self.length_m)
         i = np.clip(np.searchsorted(self.nodes, x, side="right") - 1, 0, self._n - 1)
@@ -425,10 +473,18 @@ def strip_viscous_loads(tables: ImmersionTables, a, b, x_cg, u, w, omega, rho_kg
         fa = xp.integrals(tables, a)
     if fb is None:
         fb = xp.integrals(tables, b)
-    if xp is NP or (a < c < b):
+    if xp is NP:
+        split = bool(np.any((c > a) & (c < b)))
+    else:
+        split = a < c < b
+    if split and xp is NP:                                # both pieces in one pass:
+        fc = xp.integrals(tables, c)                      # a leading axis of 2
+        pieces = ((np.stack([a, c]), np.stack([c, b]), np.stack([fa, fc], axis=1),
+                   np.stack([fc, fb], axis=1)),)
+    elif split:
         fc = xp.integrals(tables, c)
         pieces = ((a, c, fa, fc), (c, b, fc, fb))
-    else:                                                 # one case, s keeps its sign
+    else:                                                 # s keeps its sign on [a, b]
         pieces = ((a, b, fa, fb),)
     fy = 0.0
     m_ccw = 0.0
@@ -446,6 +502,9 @@ def strip_viscous_loads(tables: ImmersionTables, a, b, x_cg, u, w, omega, rho_kg
         i1 = w * w * r1 + 2.0 * w * r * r2 + r * r * r3  # int R s^2 xi dxi
         fy = fy - rho_kgm3 * eta_cdc * sig * i0
         m_ccw = m_ccw - rho_kgm3 * eta_cdc * sig * i1
+    if split and xp is NP:
+        fy = fy.sum(axis=0)
+        m_ccw = m_ccw.sum(axis=0)
     frac = (fb[Q_R1_0] - fa[Q_R1_0]) / tables.lateral_integral
     rmax = tables.max_radius_m
     fx = -0.5 * rho_kgm3 * cd0 * math.pi * rmax * rmax * xp.abs(u) * u * frac
