@@ -153,7 +153,7 @@ def test_paper_entry_state_is_published():
                                                                               59.93)
     # published alpha 18.02 is theta - atan(vy/vx) = 18.016 rounded to 0.01 deg
     assert es["alpha_deg"] == pytest.approx(18.02, abs=0.005)
-    assert es["t_in_s"] == pytest.approx(-make_scenario("paper", 0).camera("onshore").t0_s)
+    assert es["t_in_s"] == 0.0  # cameras' clock: t = t0_s + frame / fps from the entry
 
 
 def test_paper_underwater_truth_passes_through_table1():

@@ -64,15 +64,17 @@ def _section(name: str, items: dict) -> str:
 def entry_state_json(sc: Scenario) -> dict:
     """The exact state when the nose tip reaches the water line (truth/entry_state.json).
 
-    ``t_in_s``: seconds from on-shore frame 0; ``x_mm, y_mm``: CG in the
-    on-shore camera world frame; velocities along the travel and downward."""
+    ``t_in_s``: the entry moment on the cameras' clock (frame i at
+    ``t0_s + i / fps``, times from the water entry), hence exactly 0 for the
+    truth; ``x_mm, y_mm``: CG in the on-shore camera world frame; velocities
+    along the travel and downward."""
     cam = sc.camera("onshore")
     e = sc.entry
     xe, ye = sc.truth.cg_entry_m
     x_mm, y_mm = cam.to_mm(xe, ye)
     nx, ny = cam.to_mm(0.0, 0.0)
     return {
-        "t_in_s": round(-cam.t0_s, 9),
+        "t_in_s": 0.0,
         "x_mm": float(x_mm), "y_mm": float(y_mm),
         "vx_ms": e.vx_ms, "vy_ms": e.vy_ms, "omega_degs": e.omega_degs, "theta_deg": e.theta_deg,
         "alpha_deg": e.alpha_deg, "gamma_deg": e.gamma_deg,
