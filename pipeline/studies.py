@@ -39,6 +39,11 @@ EXPERIMENT_VEHICLE = Vehicle(length_m=2.0, mass_kg=65.1, cg_from_tail_m=1.08,
 #: aerodynamic convention (alpha > 0 nose above the velocity, rate > 0 nose-up).
 PAPER_TABLE2 = ((-10.0, 2.3144), (-5.0, 1.0845), (0.0, -0.2468), (5.0, -1.6628),
                 (10.0, -3.1377))
+#: Default step of ``optimize`` [s] when no run folder sets one: the Eq. 26
+#: searches need ~60 simulations per entry case, and at 1e-3 s the optimum
+#: moves by less than the search accuracy from its 1e-4 s value (docs/studies.md).
+OPTIMIZE_DT_S = 1e-3
+
 #: The paper's d(omega*)/d(alpha0) [(rad/s)/deg], least squares through Table 2.
 PAPER_SLOPE_RADS_PER_DEG = -0.273
 
@@ -91,6 +96,7 @@ class StudySetup:
     dt_s: float = 1e-4
     wetted: str = "geometric"
     source: str = "experiment vehicle (65.1 kg, CG 1.08 m from the tail, J 33.56 kg m^2, L 2 m)"
+    body: object = None     # a pipeline.model.Body overriding vehicle/water (run shape tables)
 
     def describe(self) -> dict:
         v = self.vehicle
@@ -109,12 +115,16 @@ def setup_from_args(args, default_dt_s: float = 1e-4) -> StudySetup:
     if not (math.isfinite(args.slope) and 0 < args.slope < 180):
         raise InputError(f"--slope: the slope angle must be in (0, 180) deg, got {args.slope}")
     vehicle, water, dt, wetted = EXPERIMENT_VEHICLE, Water(), default_dt_s, "geometric"
+    body = None
     source = StudySetup.source
     if getattr(args, "run", None):
         from pipeline.config import load_run
 
         p = Path(args.run)
         cfg = load_run(p / "run.toml" if p.is_dir() else p)
+        from pipeline.stages import make_body
+
+        body = make_body(cfg)
         vehicle, water = cfg.vehicle, cfg.water
         dt, wetted = cfg.simulation.dt_s, cfg.simulation.wetted
         source = f"run {cfg.name}"
@@ -125,7 +135,7 @@ def setup_from_args(args, default_dt_s: float = 1e-4) -> StudySetup:
     if getattr(args, "wetted", None):
         wetted = args.wetted
     return StudySetup(speed_ms=float(args.speed), slope_deg=float(args.slope), vehicle=vehicle,
-                      water=water, dt_s=float(dt), wetted=wetted, source=source)
+                      water=water, dt_s=float(dt), wetted=wetted, source=source, body=body)
 
 
 # ---------------------------------------------------------------------------
@@ -161,6 +171,8 @@ class CaseSet:
     alpha_full_deg: np.ndarray
     names: list[str]
     extra: dict[str, np.ndarray] = field(default_factory=dict)
+    t_overturn_s: np.ndarray | None = None
+    overturn_dir_model: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -168,10 +180,23 @@ class CaseSet:
 
     @property
     def overturn_index(self) -> np.ndarray:
+        """First output sample at which each case has overturned (-1 if never)."""
         return overturn_index(self.slope_deg)
 
     @property
+    def overturn_time(self) -> np.ndarray:
+        """Overturn time [s]: the model's event (interpolated inside the step), else the
+        first overturned sample; NaN without overturn."""
+        if self.t_overturn_s is not None:
+            return self.t_overturn_s
+        idx = self.overturn_index
+        return np.where(idx >= 0, self.t_s[np.maximum(idx, 0)], math.nan)
+
+    @property
     def overturn_dir(self) -> np.ndarray:
+        """+1 down (past the vertical), -1 up (nose above the horizontal), 0 none."""
+        if self.overturn_dir_model is not None:
+            return np.nan_to_num(self.overturn_dir_model, nan=0.0).astype(int)
         idx = self.overturn_index
         out = np.zeros(self.n, dtype=int)
         for i, k in enumerate(idx):
@@ -234,12 +259,76 @@ def simulate_cases(setup: StudySetup, alpha0_deg, omega0_degs, t_end_s: float,
     return _caseset_from_model(res, a0, w0, names)
 
 
+def model_body(setup: StudySetup):
+    """The model's Body of a study (the run's shape table when it has one)."""
+    from pipeline.model import Body
+
+    if setup.body is not None:
+        return setup.body
+    v, w = setup.vehicle, setup.water
+    try:
+        return Body(v.length_m, v.mass_kg, v.cg_from_tail_m, v.pitch_inertia_kgm2, None,
+                    w.density_kgm3, w.g_ms2)
+    except ValueError as exc:
+        raise InputError(f"vehicle: {exc}") from None
+
+
 def _call_model(model, setup: StudySetup, a0: np.ndarray, w0: np.ndarray, t_end_s: float):
-    raise ModelError("the dynamics model's batch API is not wired yet")
+    body = model_body(setup)
+    entries = [model.EntryState.from_degrees(setup.speed_ms, setup.slope_deg, float(a), float(w))
+               for a, w in zip(a0, w0)]
+    hydro = model.HydroModel(wetted=setup.wetted)
+    try:
+        if len(entries) >= BATCH_MIN_CASES:
+            return model.simulate_batch(body, entries, t_end_s=t_end_s, dt_s=setup.dt_s,
+                                        hydro=hydro)
+        return _stack([model.simulate(body, e, t_end_s=t_end_s, dt_s=setup.dt_s, hydro=hydro)
+                       for e in entries], model)
+    except ValueError as exc:
+        raise InputError(f"entry case: {exc}") from None
+
+
+#: Below this many cases a loop of the model's single-case path (plain floats)
+#: is faster than its numpy batch path, whose cost per step hardly depends on N
+#: up to a few hundred cases (measured crossover: 30-50 cases, benchmarks/bench_batch.py).
+BATCH_MIN_CASES = 40
+
+
+def _stack(results, model):
+    """Single-case results on the same time grid as one BatchResult."""
+    t = results[0].t_s
+    cols = {k: np.stack([r.columns[k] for r in results]) for k in results[0].columns
+            if k != "t_s"}
+    events = {k: np.array([r.events[k] for r in results], float) for k in results[0].events}
+    meta = dict(results[0].meta)
+    meta["y_surface_m"] = np.array([r.meta["y_surface_m"] for r in results], float)
+    return model.BatchResult(t, cols, events, meta)
 
 
 def _caseset_from_model(res, a0, w0, names) -> CaseSet:
-    raise ModelError("the dynamics model's batch API is not wired yet")
+    t = np.asarray(res.t_s, float)
+    y_surface = np.broadcast_to(np.asarray(res.meta["y_surface_m"], float), a0.shape)
+    x = np.asarray(res.columns["x_m"], float)
+    alpha = np.asarray(res.columns["alpha_deg"], float)
+    t_full = np.asarray(res.events["t_full_s"], float)
+    # alpha at the (interpolated) full-immersion time, linear between records:
+    # continuous in the initial conditions, which the Eq. 26 searches need
+    alpha_full = np.full(a0.shape, math.nan)
+    for i in np.flatnonzero(np.isfinite(t_full)):
+        alpha_full[i] = np.interp(t_full[i], t, alpha[i])
+    extra = {k: np.asarray(res.columns[k], float) for k in EXTRA_CASE_COLUMNS
+             if k in res.columns}
+    return CaseSet(t_s=t, x_m=x - x[:, :1], depth_m=y_surface[:, None] - res.columns["y_m"],
+                   slope_deg=np.asarray(res.columns["theta_deg"], float), alpha_deg=alpha,
+                   omega_degs=np.asarray(res.columns["omega_degs"], float),
+                   alpha0_deg=a0, omega0_degs=w0, t_full_s=t_full, alpha_full_deg=alpha_full,
+                   names=list(names), extra=extra,
+                   t_overturn_s=np.asarray(res.events["t_overturn_s"], float),
+                   overturn_dir_model=np.asarray(res.events["overturn_dir"], float))
+
+
+#: Model columns copied into the per-case CSVs after :data:`CASE_COLUMNS`.
+EXTRA_CASE_COLUMNS = ("u_ms", "w_ms", "vx_ms", "vy_ms", "immersed_m", "axial_g", "radial_g")
 
 
 # ---------------------------------------------------------------------------
@@ -269,6 +358,7 @@ def summarise(cs: CaseSet):
 
     idx = cs.overturn_index
     dirs = cs.overturn_dir
+    t_over = cs.overturn_time
     rows = []
     for i in range(cs.n):
         k = int(idx[i])
@@ -276,8 +366,8 @@ def summarise(cs: CaseSet):
             "case": cs.names[i],
             "alpha0_deg": cs.alpha0_deg[i],
             "omega0_degs": cs.omega0_degs[i],
-            "overturned": bool(k >= 0),
-            "overturn_time_s": cs.t_s[k] if k >= 0 else math.nan,
+            "overturned": bool(math.isfinite(t_over[i])),
+            "overturn_time_s": t_over[i],
             "overturn_direction": {1: "down", -1: "up", 0: "none"}[int(dirs[i])],
             "overturn_slope_deg": cs.slope_deg[i, k] if k >= 0 else math.nan,
             "full_immersion_time_s": cs.t_full_s[i],
@@ -461,18 +551,122 @@ class OptimizeResult:
 
 def objective_batch(setup: StudySetup, alpha0_deg: np.ndarray, omega0_rads: np.ndarray,
                     T_s: float, objective: str = "immersion") -> np.ndarray:
-    """Eq. 26 objective U [rad] for N (alpha0, omega0) pairs in one batch simulation."""
-    cs = simulate_cases(setup, alpha0_deg, np.degrees(omega0_rads), T_s,
-                        names=[str(i) for i in range(np.size(alpha0_deg))])
-    full = np.isfinite(cs.t_full_s)
-    return control.objective_values(np.radians(np.nan_to_num(cs.alpha_full_deg)), full,
+    """Eq. 26 objective U [rad] for N (alpha0, omega0) pairs (one batch simulation).
+
+    For the ``"immersion"`` objective the cases are first run to a shorter
+    horizon, 1.5 L / V (about 1.5 times the time to full immersion), and only
+    those not yet fully immersed are run on to T. With a fixed step the
+    trajectory up to any time does not depend on the end time, so this gives
+    exactly the values of runs to T.
+    """
+    a0 = np.atleast_1d(np.asarray(alpha0_deg, float))
+    w0 = np.atleast_1d(np.asarray(omega0_rads, float))
+    a0, w0 = np.broadcast_arrays(a0, w0)
+    names = [str(i) for i in range(a0.size)]
+    if objective == "immersion":
+        t1 = min(T_s, 1.5 * setup.vehicle.length_m / setup.speed_ms)
+        cs = simulate_cases(setup, a0, np.degrees(w0), t1, names=names)
+        alpha_full = cs.alpha_full_deg.copy()
+        alpha_end = cs.alpha_deg[:, -1].copy()
+        late = ~np.isfinite(alpha_full)
+        if late.any() and t1 < T_s:
+            cs2 = simulate_cases(setup, a0[late], np.degrees(w0[late]), T_s,
+                                 names=[names[i] for i in np.flatnonzero(late)])
+            alpha_full[late] = cs2.alpha_full_deg
+            alpha_end[late] = cs2.alpha_deg[:, -1]
+        full = np.isfinite(alpha_full)
+        return control.objective_values(np.radians(np.nan_to_num(alpha_full)), full,
+                                        np.radians(alpha_end), objective=objective)
+    cs = simulate_cases(setup, a0, np.degrees(w0), T_s, names=names)
+    return control.objective_values(np.radians(np.nan_to_num(cs.alpha_full_deg)),
+                                    np.isfinite(cs.alpha_full_deg),
                                     np.radians(cs.alpha_deg[:, -1]), objective=objective)
+
+
+_WORKER_SETUP: StudySetup | None = None
+
+
+def _worker_init(setup: StudySetup) -> None:
+    global _WORKER_SETUP
+    _WORKER_SETUP = setup
+
+
+def _worker_objective(job):
+    a0, w0, T_s, objective = job
+    return objective_batch(_WORKER_SETUP, a0, w0, T_s, objective)
+
+
+class ObjectivePool:
+    """Evaluates :func:`objective_batch` split over ``workers`` processes.
+
+    The cases of one call are cut into contiguous chunks, one per worker; the
+    values do not depend on the split (each case is integrated on its own).
+    With ``workers <= 1`` everything runs in this process. Use as a context
+    manager; create it before starting threads (the workers are forked).
+    """
+
+    def __init__(self, setup: StudySetup, workers: int = 1):
+        self.setup = setup
+        self.workers = max(1, int(workers))
+        self._pool = None
+
+    def __enter__(self):
+        if self.workers > 1:
+            import multiprocessing as mp
+
+            try:
+                ctx = mp.get_context("fork")
+            except ValueError:  # no fork on this platform: run in-process
+                self.workers = 1
+            else:
+                self._pool = ctx.Pool(self.workers, initializer=_worker_init,
+                                      initargs=(self.setup,))
+        return self
+
+    def __exit__(self, *exc):
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+        return False
+
+    def __call__(self, alpha0_deg, omega0_rads, T_s: float, objective: str) -> np.ndarray:
+        a0 = np.atleast_1d(np.asarray(alpha0_deg, float))
+        w0 = np.atleast_1d(np.asarray(omega0_rads, float))
+        if self._pool is None or a0.size < 2:
+            return objective_batch(self.setup, a0, w0, T_s, objective)
+        k = min(self.workers, a0.size)
+        jobs = [(a, w, T_s, objective)
+                for a, w in zip(np.array_split(a0, k), np.array_split(w0, k))]
+        return np.concatenate(self._pool.map(_worker_objective, jobs))
+
+
+def default_workers() -> int:
+    """Worker processes for the optimisation: the usable cores, at most 2."""
+    import os
+
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:
+        n = os.cpu_count() or 1
+    return max(1, min(2, n))
 
 
 def run_optimize(setup: StudySetup, alphas_deg: list[float], T_s: float = 0.2,
                  objective: str = "immersion", tol_rads: float = control.PAPER_TOL_RADS,
-                 grid: int = 41, brent: bool = True, progress: bool = True) -> OptimizeResult:
-    """Eq. 26 for each alpha0: golden section and Brent in lockstep, grid check, re-simulation."""
+                 grid: int = 41, brent: bool = True, progress: bool = True,
+                 workers: int | None = None) -> OptimizeResult:
+    """Eq. 26 for each alpha0: golden section and Brent in lockstep, grid check, re-simulation.
+
+    workers : processes sharing each round of evaluations (default
+    :func:`default_workers`); the results do not depend on it.
+    """
+    workers = default_workers() if workers is None else workers
+    with ObjectivePool(setup, workers) as pool:
+        return _run_optimize(setup, alphas_deg, T_s, objective, tol_rads, grid, brent, pool)
+
+
+def _run_optimize(setup, alphas_deg, T_s, objective, tol_rads, grid, brent, pool):
     import pandas as pd
 
     if not alphas_deg:
@@ -484,7 +678,7 @@ def run_optimize(setup: StudySetup, alphas_deg: list[float], T_s: float = 0.2,
     alphas = np.asarray(alphas_deg, float)
 
     def U_batch(lanes: np.ndarray, xs: np.ndarray) -> np.ndarray:
-        return objective_batch(setup, alphas[lanes % n], xs, T_s, objective)
+        return pool(alphas[lanes % n], xs, T_s, objective)
 
     searches = [lambda U: control.golden_section(U, a, b, tol=tol_rads)] * n
     if brent:
@@ -499,7 +693,7 @@ def run_optimize(setup: StudySetup, alphas_deg: list[float], T_s: float = 0.2,
         xs = np.linspace(a, b, grid)
         A = np.repeat(alphas, grid)
         X = np.tile(xs, n)
-        U = objective_batch(setup, A, X, T_s, objective).reshape(n, grid)
+        U = pool(A, X, T_s, objective).reshape(n, grid)
         grids = []
         for i in range(n):
             mins = control.local_minima(U[i])

@@ -44,7 +44,9 @@ def _new_figure(width_in: float = 6.4, height_in: float = 4.0):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width_in, height_in), layout="constrained")
+    # fixed margins: a layout engine would cost more than the drawing itself
+    fig = Figure(figsize=(width_in, height_in))
+    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.12, top=0.92)
     FigureCanvasAgg(fig)
     return fig
 
@@ -199,7 +201,6 @@ def _text_page(title: str, blocks: Sequence[tuple]):
 
     with matplotlib.rc_context(_rc()):
         fig = _new_figure(8.27, 11.69)
-        fig.set_layout_engine("none")
         y = 0.96
         fig.text(0.06, y, title, fontsize=13, weight="bold", va="top")
         y -= 0.04

@@ -74,3 +74,128 @@ def test_cli_parses_negative_lists():
     assert a.alpha == "-10,-5,0,5,10"
     a = p.parse_args(["sweep", "--speed", "20", "--slope", "60", "--omega", "-45,45", "--out", "x"])
     assert a.omega == "-45,45"
+
+
+# ---------------------------------------------------------------------------
+# against the dynamics model (fast settings: dt 1e-3 s, which the optimize
+# command uses by default)
+
+FAST = studies.StudySetup(speed_ms=20.0, slope_deg=60.0, dt_s=1e-3)
+A_T, B_T = control.bounds_for_horizon(0.2)
+
+
+def test_golden_and_brent_agree_on_the_model_and_zero_alpha_at_the_optimum():
+    # issue targets: |golden - Brent| <= 2e-4 rad/s; |alpha(t_full)| < 0.05 deg at the optimum
+    U = lambda w: float(studies.objective_batch(FAST, [10.0], [w], 0.2)[0])  # noqa: E731
+    g = control.golden_section(U, A_T, B_T)
+    b = control.brent_bounded(U, A_T, B_T)
+    assert abs(g.x - b.x) <= 2e-4
+    cs = studies.simulate_cases(FAST, [10.0], [math.degrees(g.x)], 0.2)
+    assert math.isfinite(cs.t_full_s[0])
+    assert abs(cs.alpha_full_deg[0]) < 0.05
+    # the optimum is a minimum of the objective: moving off it by 0.05 rad/s costs alpha
+    assert U(g.x + 0.05) > U(g.x) and U(g.x - 0.05) > U(g.x)
+
+
+def test_two_stage_objective_equals_runs_to_T_and_pool_split_is_exact():
+    a0 = np.array([-10.0, 0.0, 10.0, 0.0])
+    w0 = np.array([3.0, 0.2, -2.4, 15.0])
+    u = studies.objective_batch(FAST, a0, w0, 0.2)
+    cs = studies.simulate_cases(FAST, a0, np.degrees(w0), 0.2)
+    full = np.isfinite(cs.t_full_s)
+    ref = control.objective_values(np.radians(np.nan_to_num(cs.alpha_full_deg)), full,
+                                   np.radians(cs.alpha_deg[:, -1]))
+    np.testing.assert_array_equal(u, ref)
+    with studies.ObjectivePool(FAST, workers=2) as pool:
+        np.testing.assert_array_equal(pool(a0, w0, 0.2, "immersion"), u)
+
+
+def test_vertical_entry_mirror_symmetry():
+    # Model notes: at theta = 90 deg the reflection x -> -x maps (alpha, omega) to
+    # (-alpha, -omega), slope theta to 180 - theta; gravity and the flat surface are
+    # invariant. Tolerance: round-off of the integration, 1e-9 relative to the signal.
+    vert = studies.StudySetup(speed_ms=20.0, slope_deg=90.0, dt_s=1e-3)
+    cs = studies.simulate_cases(vert, [5.0, -5.0, 0.0, 0.0], [20.0, -20.0, 30.0, -30.0], 0.15)
+    for i, j in ((0, 1), (2, 3)):
+        np.testing.assert_allclose(cs.x_m[j], -cs.x_m[i], atol=1e-9)
+        np.testing.assert_allclose(cs.depth_m[j], cs.depth_m[i], atol=1e-9)
+        np.testing.assert_allclose(cs.slope_deg[j] - 90.0, 90.0 - cs.slope_deg[i], atol=1e-7)
+        np.testing.assert_allclose(cs.alpha_deg[j], -cs.alpha_deg[i], atol=1e-7)
+        np.testing.assert_allclose(cs.omega_degs[j], -cs.omega_degs[i], atol=1e-6)
+    # the check is not trivially about a straight drop
+    assert abs(cs.x_m[0, -1]) > 0.02 and abs(cs.slope_deg[0, -1] - 90.0) > 1.0
+    # the Eq. 26 study inherits the symmetry: omega*(-alpha0) = -omega*(alpha0)
+    r = studies.run_optimize(vert, [5.0, -5.0], T_s=0.2, grid=0, brent=False, workers=1)
+    assert r.golden[1].x == pytest.approx(-r.golden[0].x, abs=control.PAPER_TOL_RADS)
+
+
+@pytest.fixture(scope="module")
+def alpha_sweep(tmp_path_factory):
+    res = studies.run_sweep(FAST, "alpha", [0.0, 20.0, -20.0], t_end_s=0.2)
+    out = tmp_path_factory.mktemp("sweep")
+    written = studies.write_sweep(out, res)
+    return res, out, written
+
+
+def test_sweep_summary_matches_case_files(alpha_sweep):
+    res, tmp_path, written = alpha_sweep
+    assert all(p.exists() for p in written)
+    summ = pd.read_csv(tmp_path / "summary.csv")
+    assert list(summ.columns) == list(studies.SUMMARY_COLUMNS)
+    assert len(summ) == 3
+    for r in summ.itertuples(index=False):
+        df = pd.read_csv(tmp_path / "cases" / f"{r.case}.csv")
+        assert list(df.columns[:6]) == list(studies.CASE_COLUMNS)
+        last = df.iloc[-1]
+        # the CSVs hold 9 significant digits
+        assert r.final_time_s == pytest.approx(last.t_s, rel=1e-8)
+        assert r.final_slope_deg == pytest.approx(last.slope_deg, rel=1e-8)
+        assert r.final_depth_m == pytest.approx(last.depth_m, rel=1e-8)
+        assert r.horizontal_travel_m == pytest.approx(last.x_m - df.x_m.iloc[0], rel=1e-8)
+        assert r.max_abs_alpha_deg == pytest.approx(df.alpha_deg.abs().max(), rel=1e-8)
+        out = (df.slope_deg <= 0.0) | (df.slope_deg >= 90.0)
+        assert bool(r.overturned) == bool(out.any())
+        if r.overturned:
+            k = int(np.argmax(out.to_numpy()))
+            # the event time lies inside the step that ends at the first overturned sample
+            assert df.t_s[k - 1] <= r.overturn_time_s <= df.t_s[k] + 1e-12
+            way = "down" if df.slope_deg[k] >= 90.0 else "up"
+            assert r.overturn_direction == way
+        else:
+            assert r.overturn_direction == "none" and math.isnan(r.overturn_time_s)
+        if math.isfinite(r.full_immersion_time_s):
+            assert r.alpha_full_deg == pytest.approx(
+                np.interp(r.full_immersion_time_s, df.t_s, df.alpha_deg), abs=1e-6)
+    # the study differs across cases: the +20 deg entry pitches nose-down past the vertical
+    assert summ.set_index("alpha0_deg").loc[20.0, "overturn_direction"] == "down"
+
+
+def test_outputs_are_deterministic(alpha_sweep, tmp_path):
+    # a second run of the same study, written elsewhere, gives the same bytes
+    res, a, _ = alpha_sweep
+    res2 = studies.run_sweep(FAST, "alpha", [0.0, 20.0, -20.0], t_end_s=0.2)
+    b = tmp_path / "b"
+    studies.write_sweep(b, res2)
+    for name in ("index.html", "report.pdf", "slope.png", "summary.csv", "provenance.json"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    html = (a / "index.html").read_text()
+    assert "data:image/png;base64," in html and "src=\"http" not in html
+    for name in ("index.html", "provenance.json", "summary.csv"):
+        assert str(a) not in (a / name).read_text()
+
+
+def test_optimize_cli_end_to_end(tmp_path, capsys):
+    out = tmp_path / "opt"
+    rc = cli.main(["optimize", "--speed", "20", "--slope", "60", "--alpha", "-10,10",
+                   "--grid", "9", "--out", str(out), "--quiet", "--workers", "1"])
+    assert rc == 0
+    t2 = pd.read_csv(out / "table2.csv")
+    assert t2.alpha0_deg.tolist() == [-10.0, 10.0]
+    assert (t2.golden_minus_brent_rads.abs() <= 2e-4).all()
+    assert (t2.alpha_full_deg.abs() < 0.05).all()
+    # Table 2 mapped: alpha0 = -10 deg (project) is the paper's +10 deg, -3.1377 rad/s
+    assert t2.paper_omega_project_rads.tolist() == pytest.approx([3.1377, -2.3144])
+    assert t2.paper_alpha0_deg.tolist() == [10.0, -10.0]
+    for name in ("index.html", "report.pdf", "objective.png", "objective_grid.csv",
+                 "summary.csv", "provenance.json", "cases/optimal_alpha0_-10deg.csv"):
+        assert (out / name).exists(), name

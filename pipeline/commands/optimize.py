@@ -39,6 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "0 to skip)")
     parser.add_argument("--no-brent", dest="brent", action="store_false",
                         help="skip the Brent cross-check")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="processes sharing the evaluations (default: the usable cores, "
+                             "at most 2; results do not depend on it)")
 
 
 def run(args) -> int:
@@ -50,12 +53,14 @@ def run(args) -> int:
         raise InputError(f"--T: the horizon must be > 0 s, got {args.T}")
     if not (args.tol > 0):
         raise InputError(f"--tol: the accuracy must be > 0 rad/s, got {args.tol}")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers: needs at least 1, got {args.workers}")
     if args.grid != 0 and args.grid < 3:
         raise InputError(f"--grid: needs at least 3 points (or 0 to skip), got {args.grid}")
-    setup = studies.setup_from_args(args)
+    setup = studies.setup_from_args(args, default_dt_s=studies.OPTIMIZE_DT_S)
     result = studies.run_optimize(setup, alphas_deg=alphas, T_s=args.T, objective=args.objective,
                                   tol_rads=args.tol, grid=args.grid, brent=args.brent,
-                                  progress=not args.quiet)
+                                  progress=not args.quiet, workers=args.workers)
     studies.write_optimize(args.out, result)
     if not args.quiet:
         print(studies.optimize_text(result))

@@ -53,8 +53,10 @@ def add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run", default=None,
                         help="run folder (or run.toml) whose [vehicle], [water] and [simulation] "
                              "to use; default: the experiment vehicle (65.1 kg, CG 1.08 m from "
-                             "the tail, J 33.56 kg m^2, L 2 m), fresh water, dt 1e-4 s")
-    parser.add_argument("--dt", type=float, default=None, help="integration step [s]")
+                             "the tail, J 33.56 kg m^2, L 2 m) in fresh water")
+    parser.add_argument("--dt", type=float, default=None,
+                        help="integration step [s] (default: the run's, else 1e-4 for sweep "
+                             "and 1e-3 for optimize)")
     parser.add_argument("--wetted", choices=("geometric", "axial"), default=None,
                         help="wetted-length model (default: the run's, else geometric)")
     parser.add_argument("--out", required=True, help="output folder")
