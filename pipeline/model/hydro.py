@@ -540,7 +540,7 @@ def default_coefficient_table(shape: Shape, x_cg_m: float, rho_kgm3: float = 100
     cd = -(fx * np.cos(aa) + fy * np.sin(aa)) / q
     cl = (fx * np.sin(aa) - fy * np.cos(aa)) / q
     mz = m / q
-    return CoefficientTable(v, np.degrees(a), cd, cl, mz, viscous_only=True,
+    return CoefficientTable(v, np.asarray(alphas_deg, float), cd, cl, mz, viscous_only=True,
                             source=f"slender-body viscous crossflow (Allen-Perkins, "
                                    f"eta*Cdc = {eta_cdc:g}) + axial Cd0 = {cd0:g}")
 
