@@ -135,6 +135,8 @@ class BallisticFit:
     sigma_m : float            residual standard deviation per coordinate [m], unweighted
     dof : int                  4 n - 7
     n_samples : int
+    rho_lag1 : float           lag-1 autocorrelation of the weighted residuals
+    inflation : float          factor applied to the covariance for it (1 = none)
     rms_head_m, rms_tail_m : float   RMS of the point residuals [m]
     t_s : ndarray              sample times used [s]
     cg_fraction, travel, g_ms2 : the model's constants
@@ -145,6 +147,8 @@ class BallisticFit:
     sigma_m: float
     dof: int
     n_samples: int
+    rho_lag1: float
+    inflation: float
     rms_head_m: float
     rms_tail_m: float
     t_s: np.ndarray
@@ -182,7 +186,7 @@ def _initial_guess(t, head, tail, f, travel, g):
 
 def fit_ballistic(t_s, head_xy_m, tail_xy_m, cg_fraction: float, travel: int,
                   g_ms2: float, per_point_noise: bool = True,
-                  noise_passes: int = 3) -> BallisticFit:
+                  noise_passes: int = 3, serial_correction: bool = True) -> BallisticFit:
     """Fit Eqs. 23-25 (gravity known, no drag) to measured head and tail points.
 
     All 4 n coordinates enter one least-squares problem (the tracker's pixel
@@ -192,7 +196,9 @@ def fit_ballistic(t_s, head_xy_m, tail_xy_m, cg_fraction: float, travel: int,
     level, estimated from their residuals (degrees of freedom split by the
     leverages) and used as weights, a few passes (feasible generalised least
     squares); otherwise all coordinates weigh the same. The parameter
-    covariance is ``s^2 (J^T W J)^-1`` with ``s^2 = RSS_w / (4 n - 7)``.
+    covariance is ``s^2 (J^T W J)^-1`` with ``s^2 = RSS_w / (4 n - 7)``, scaled
+    up when the residuals are serially correlated (``serial_correction``: lag-1
+    autocorrelation rho > 2 / sqrt(n) -> factor (1 + rho) / (1 - rho), at most n).
 
     Parameters
     ----------
@@ -281,9 +287,20 @@ def fit_ballistic(t_s, head_xy_m, tail_xy_m, cg_fraction: float, travel: int,
     s2 = float(rw @ rw) / dof  # ~1 after reweighting; the scale when unweighted
     cov = s2 * np.linalg.inv(jw.T @ jw)
     cov = 0.5 * (cov + cov.T)
+    # Serially correlated tracking errors (a slow drift from frame to frame) make
+    # s^2 (J^T W J)^-1 too optimistic. Lag-1 autocorrelation of the weighted
+    # residuals, pooled over the 4 coordinates; when it is significant
+    # (> 2 / sqrt(n)), the covariance is scaled by the AR(1) variance inflation
+    # (1 + rho) / (1 - rho) = n / n_eff, capped at n (one independent sample).
+    rs = rw.reshape(n, 4)
+    rho = float(np.sum(rs[1:] * rs[:-1]) / np.sum(rs * rs)) if n > 2 else 0.0
+    inflation = 1.0
+    if serial_correction and rho > 2.0 / math.sqrt(n):
+        inflation = min((1.0 + rho) / max(1.0 - rho, 1e-12), float(n))
+        cov = cov * inflation
     rr = r.reshape(n, 4)
     return BallisticFit(params=p, cov=cov, sigma_m=float(np.sqrt(np.mean(r * r) * 4 * n / dof)),
-                        dof=dof, n_samples=n,
+                        dof=dof, n_samples=n, rho_lag1=rho, inflation=inflation,
                         rms_head_m=float(np.sqrt(np.mean(rr[:, :2] ** 2) * 2)),
                         rms_tail_m=float(np.sqrt(np.mean(rr[:, 2:] ** 2) * 2)),
                         t_s=t, cg_fraction=f, travel=tr, g_ms2=g)
@@ -392,15 +409,17 @@ def select_samples(frame, ok, sample_every: int, all_frames: bool) -> tuple[np.n
 def entry_state_from_track(t_s, frame, head_xy_mm, tail_xy_mm, ok, *, water_line_y_mm: float,
                            travel: int, sample_every: int, length_m: float,
                            cg_from_tail_m: float, g_ms2: float, all_frames: bool = False,
-                           source: str = "track", reach_intervals: float = 2.0) -> dict:
+                           source: str = "track", reach_intervals: float = 2.0,
+                           reach_fraction: float = 0.25, serial_correction: bool = True) -> dict:
     """Entry state with uncertainties from an on-shore track (Eqs. 21-25).
 
     Steps: select the samples (:func:`select_samples`), keep those whose head
     is above the water line, fit Eqs. 23-25 (:func:`fit_ballistic`), find the
     moment the fitted head reaches the water line, drop samples after it and
     refit until the set is stable, then propagate the fit's covariance to the
-    state (:func:`entry_state_covariance`). The crossing must lie within the
-    samples' span plus ``reach_intervals`` sample intervals after the last.
+    state (:func:`entry_state_covariance`). The crossing must lie between the
+    first sample and the last plus the larger of ``reach_intervals`` sample
+    intervals and ``reach_fraction`` of the samples' time span ("in reach").
 
     Parameters
     ----------
@@ -464,18 +483,20 @@ def entry_state_from_track(t_s, frame, head_xy_mm, tail_xy_mm, ok, *, water_line
     for _ in range(5):
         tu = t[use]
         dt = float(np.median(np.diff(tu)))
-        t_lo, t_hi = float(tu[0]), float(tu[-1] + reach_intervals * dt)
+        t_lo = float(tu[0])
+        t_hi = float(tu[-1] + max(reach_intervals * dt, reach_fraction * (tu[-1] - tu[0])))
         try:
-            fit = fit_ballistic(tu, head[use], tail[use], f, travel, g_ms2)
+            fit = fit_ballistic(tu, head[use], tail[use], f, travel, g_ms2,
+                                serial_correction=serial_correction)
         except ValueError as exc:
             raise InputError(f"{source}: {exc}") from None
         t_in = head_crossing_time(fit.params, wl, f, travel, g_ms2, t_lo, t_hi)
         if t_in is None:
             hy = ballistic_pose(fit.params, tu[-1], f, travel, g_ms2)[0][1] * 1e3
             raise InputError(f"{source}: the fitted head does not reach the water line "
-                             f"y = {water_line_y_mm:g} mm within reach (t <= {t_hi:.4f} s, "
-                             f"{reach_intervals:g} sample intervals after the last sample; "
-                             f"head at y = {hy:.1f} mm then)")
+                             f"y = {water_line_y_mm:g} mm within reach (t <= {t_hi:.4f} s; "
+                             f"last sample at t = {tu[-1]:.4f} s with the head at "
+                             f"y = {hy:.1f} mm)")
         keep = use & (t <= t_in)
         if np.array_equal(keep, use):
             break
@@ -497,6 +518,8 @@ def entry_state_from_track(t_s, frame, head_xy_mm, tail_xy_mm, ok, *, water_line
         "residual_rms_mm": fit.sigma_m * 1e3,
         "residual_rms_head_mm": fit.rms_head_m * 1e3,
         "residual_rms_tail_mm": fit.rms_tail_m * 1e3,
+        "residual_lag1_autocorrelation": fit.rho_lag1,
+        "covariance_inflation": fit.inflation,
         "sampling": sampling,
         "sample_every": int(step),
         "t_first_s": float(fit.t_s[0]),

@@ -215,3 +215,32 @@ def test_bad_inputs():
 def test_fit_needs_three_samples():
     with pytest.raises(ValueError, match="need at least 3"):
         fit_ballistic([0.0, 0.1], np.zeros((2, 2)), np.ones((2, 2)), 0.5, 1, 9.81)
+
+
+def _ar1_track(seed, phi, sigma_mm=2.0, t0=-0.3):
+    """Noise-free truth + AR(1) tracking errors (frame-to-frame correlation phi)."""
+    t, frame, h, tl, ok, truth = synthetic_track(seed, sigma_mm=0.0, t0=t0)
+    rng = np.random.default_rng(seed + 1000)
+    e = np.empty((t.size, 4))
+    e[0] = rng.normal(0.0, sigma_mm, 4)
+    w = rng.normal(0.0, sigma_mm * math.sqrt(1 - phi**2), (t.size, 4))
+    for i in range(1, t.size):
+        e[i] = phi * e[i - 1] + w[i]
+    return t, frame, h + e[:, :2], tl + e[:, 2:], ok, truth
+
+
+def test_serially_correlated_errors_inflate_the_covariance():
+    # oracle: truth of 40 seeded dense tracks (200 frames) whose errors drift (AR(1), phi = 0.9 per
+    # frame). Measured coverage of |error| < 2 std: 0.85-0.975 per key with the AR(1)
+    # inflation, 0.275-0.40 without it.
+    cover = {}
+    for corr in (True, False):
+        hits = []
+        for seed in range(40):
+            tr = _ar1_track(seed, 0.9, t0=-0.2)
+            out = state(tr, all_frames=True, serial_correction=corr)
+            hits.append([abs(out[k] - v) < 2 * out[f"{k}_std"]
+                         for k, v in zip(STATE_KEYS, tr[-1])])
+        cover[corr] = np.mean(hits, axis=0)
+    assert cover[True].min() >= 0.8, cover[True]
+    assert cover[False].max() <= 0.7, cover[False]
