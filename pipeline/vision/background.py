@@ -16,22 +16,54 @@ MAD_TO_SIGMA = 1.4826  # Gaussian: sigma = 1.4826 * median absolute deviation
 
 
 def median_background(frames: list[np.ndarray], max_frames: int = 31) -> np.ndarray:
-    """Per-pixel temporal median [grey level] of up to ``max_frames`` frames.
+    """Background [grey level] from up to ``max_frames`` frames (float32 image).
 
-    The frames are taken evenly spaced from ``frames`` (all of the same shape,
-    uint8). Returns a float32 image.
+    Per pixel, the candidates are five temporal quantiles (10, 25, 50, 75 and
+    90 %) of the frames taken evenly spaced from ``frames``. Where a body,
+    its bubble cloud or a splash covers a pixel in fewer than half of them
+    the median is the background; but a slender body moving along its own
+    axis, and the bubbles it leaves, can cover the pixels of its path in most
+    frames. There the pixel keeps the quantile closest to a smooth
+    background interpolated from the pixels whose quantiles all agree (never
+    covered), i.e. the level of the surrounding scene.
     """
+    import cv2
+
     if not frames:
         raise ValueError("no frames for the background")
     idx = np.unique(np.linspace(0, len(frames) - 1, min(max_frames, len(frames))).round()
                     .astype(int))
-    stack = np.stack([frames[i] for i in idx])
-    # rows in blocks keep the temporary arrays of np.median small
-    out = np.empty(stack.shape[1:], np.float32)
-    step = max(1, (1 << 22) // max(1, stack.shape[0] * stack.shape[2]))
-    for r in range(0, stack.shape[1], step):
-        out[r:r + step] = np.median(stack[:, r:r + step], axis=0)
-    return out
+    stack = np.stack([frames[i] for i in idx]).reshape(len(idx), -1)
+    n = stack.shape[0]
+    stack.sort(axis=0)
+    q = np.array([0.1, 0.25, 0.5, 0.75, 0.9]) * (n - 1)
+    cand = np.stack([stack[int(round(x))] for x in q]).astype(np.float32)
+    del stack
+    h, w = frames[0].shape[:2]
+    cand = cand.reshape(5, h, w)
+    spread = cand[4] - cand[0]
+    # noise: the quantile spread of never-covered pixels is about 2.6 sigma
+    sig = max(float(np.median(cand[3] - cand[1])) / 1.35, 0.5)
+    agree = (spread <= 4.0 * sig).astype(np.float32)
+    if agree.mean() > 0.97 or n < 5:
+        return cand[2]
+    f = max(1, int(min(h, w) // 128))
+    sm = cv2.resize(cand[2] * agree, (w // f, h // f), interpolation=cv2.INTER_AREA)
+    sa = cv2.resize(agree, (w // f, h // f), interpolation=cv2.INTER_AREA)
+    sigma_px = max(3.0, 16.0 / f * (min(h, w) / 512.0))
+    num = cv2.GaussianBlur(sm, (0, 0), sigma_px)
+    den = cv2.GaussianBlur(sa, (0, 0), sigma_px)
+    for _ in range(4):  # grow into large covered areas
+        hole = den < 1e-3
+        if not hole.any():
+            break
+        num = np.where(hole, cv2.GaussianBlur(num, (0, 0), 4 * sigma_px), num)
+        den = np.where(hole, cv2.GaussianBlur(den, (0, 0), 4 * sigma_px), den)
+    smooth = num / np.maximum(den, 1e-6)
+    smooth = cv2.resize(smooth, (w, h), interpolation=cv2.INTER_LINEAR)
+    pick = np.argmin(np.abs(cand - smooth[None]), axis=0)
+    out = np.take_along_axis(cand, pick[None], axis=0)[0]
+    return np.where(agree > 0, cand[2], out).astype(np.float32)
 
 
 def sparse_grid(shape: tuple[int, int], n: int = 4096) -> tuple[np.ndarray, np.ndarray]:

@@ -296,7 +296,8 @@ class ProfileFit:
 
 
 def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray,
-                reverse: bool, fix_scale: bool) -> ProfileFit | None:
+                reverse: bool, fix_scale: bool, init: tuple[float, float, float] | None = None,
+                ) -> ProfileFit | None:
     """Fit ``w(s)`` by ``amp * scale * width((s - s_tail) / scale)`` (head toward +s).
 
     With ``reverse`` the head points toward -s (the profile is mirrored and
@@ -311,8 +312,11 @@ def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray
     sv, wv = s[valid], w[valid]
     if sv.size < 10:
         return None
-    # start: best integer shift of the template (scale 1, amplitude 1)
     L = body.length_px
+    if init is not None:
+        st0 = -init[0] if reverse else init[0]
+        return _gauss_newton(body, sv, wv, np.array([st0, init[1], init[2]]), fix_scale, reverse)
+    # start: best integer shift of the template (scale 1, amplitude 1)
     tmpl_u = np.arange(0.0, np.ceil(L) + 1.0)
     tmpl = body.width(tmpl_u)
     ws = np.where(valid, w, 0.0)
@@ -323,9 +327,19 @@ def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray
     # shift k: template starts at strip index k - (len(tmpl) - 1)
     k = int(np.argmin(cost))
     st = s[0] + (k - (len(tmpl) - 1))
-    p = np.array([st, 1.0, 1.0])  # s_tail, scale, amp
+    return _gauss_newton(body, sv, wv, np.array([st, 1.0, 1.0]), fix_scale, reverse)
+
+
+def _gauss_newton(body: BodyModel, sv: np.ndarray, wv: np.ndarray, p: np.ndarray,
+                  fix_scale: bool, reverse: bool) -> ProfileFit:
+    """Huber-weighted Gauss-Newton on (s_tail, scale, amp) from the start ``p``."""
+    L = body.length_px
     wts = np.ones_like(wv)
-    for it in range(12):
+    # only the columns near the body matter; the rest is background
+    near0 = (sv > p[0] - 0.2 * L) & (sv < p[0] + 1.2 * L)
+    if near0.sum() >= 10:
+        sv, wv, wts = sv[near0], wv[near0], wts[near0]
+    for it in range(10):
         u = (sv - p[0]) / p[1]
         W = body.width(u)
         dW = body.dwidth(u)
@@ -352,7 +366,7 @@ def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray
         dp[1] = np.clip(dp[1], -0.05, 0.05)
         dp[2] = np.clip(dp[2], -0.3, 0.3)
         p = p + dp
-        if abs(dp[0]) < 1e-3 and abs(dp[1]) < 1e-5:
+        if abs(dp[0]) < 2e-3 and abs(dp[1]) < 1e-5 and it >= 2:
             break
     u = (sv - p[0]) / p[1]
     r = wv - p[2] * p[1] * body.width(u)
@@ -443,23 +457,31 @@ def _edge_midpoints(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float 
 
 def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: float,
             center: np.ndarray, direction: np.ndarray, polarity: int,
-            contrast: float | None, head_prior: np.ndarray | None) -> Detection:
+            contrast: float | None, head_prior: np.ndarray | None,
+            fast: bool = False) -> Detection:
     """Measure the body around an axis estimate (steps 3-4 of the module doc).
 
     ``src`` is the foreground ``d`` (float32, NaN where unusable) of a crop
     with corner ``origin``; ``head_prior`` is the predicted head position
-    (or None) used when the profile does not tell nose from stern.
+    (or None) used when the profile does not tell nose from stern. With
+    ``fast`` the axis estimate is taken to be good to a pixel or two (a
+    prediction from the previous frames; ``center`` the mid-point of the
+    predicted head and tail, ``direction`` tail -> head): the coarse axis
+    passes are skipped and the fits start from the prediction.
     """
     body = ctx.body
     L = body.length_px
     e = np.asarray(direction, float) / np.hypot(*direction)
     c = np.asarray(center, float)
-    s_half = L + 2.0 * body.r_max_px + 8.0
+    s_half = (0.5 if fast else 1.0) * L + 2.0 * body.r_max_px + 8.0
     band = 1.25 * body.r_max_px + 3.0
     t_half = 1.6 * body.r_max_px + 8.0
     C = contrast
+    inits = {False: (-0.5 * L, 1.0, 1.0), True: (0.5 * L, 1.0, 1.0)} if fast else None
+    if fast and (C is None or not np.isfinite(C)):
+        return Detection(reason="no_contrast")
     # pass 1: intensity centroids put the axis within a fraction of a pixel
-    for it in range(2):
+    for it in range(1 if fast else 2):
         S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
         S = polarity * S
         if C is None or not np.isfinite(C) or it == 0:
@@ -480,16 +502,22 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
     # pass 2: the shading of a round body biases intensity centroids toward
     # its darker (or brighter) side; the midpoints of its two edges do not
     # depend on the shading. Edges are searched near the fitted silhouette.
-    for it in range(2):
+    for it in range(1 if fast else 2):
         S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
         S = polarity * S
         w, tc, valid = _profile(S, t, C, band, sigma)
-        fwd = fit_profile(body, s, w, valid, reverse=False, fix_scale=False)
-        rev = fit_profile(body, s, w, valid, reverse=True, fix_scale=False)
-        fits = [(f, rv) for f, rv in ((fwd, False), (rev, True)) if f is not None]
+        if fast:
+            fits = [(fit_profile(body, s, w, valid, False, False, init=inits[False]), False)]
+        else:
+            fwd = fit_profile(body, s, w, valid, reverse=False, fix_scale=False)
+            rev = fit_profile(body, s, w, valid, reverse=True, fix_scale=False)
+            fits = [(f, rv) for f, rv in ((fwd, False), (rev, True)) if f is not None]
+        fits = [fr for fr in fits if fr[0] is not None]
         if not fits:
             return Detection(reason="not_found")
         f0, rv0 = min(fits, key=lambda o: o[0].cost)
+        inits = {rv0: (f0.s_tail, f0.scale, f0.amp),
+                 not rv0: (f0.s_tail + (-1 if rv0 else 1) * f0.scale * L, f0.scale, f0.amp)}
         u = (s - f0.s_tail) * (-1.0 if rv0 else 1.0) / f0.scale
         r_exp = 0.5 * f0.scale * body.width(u)
         mid, strength = _edge_midpoints(S, t, r_exp)
@@ -503,8 +531,9 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
     S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
     S = polarity * S
     w, tc, valid = _profile(S, t, C, band, sigma)
-    fwd = fit_profile(body, s, w, valid, reverse=False, fix_scale=False)
-    rev = fit_profile(body, s, w, valid, reverse=True, fix_scale=False)
+    # the axis moved by a fraction of a pixel: the fits restart from the last ones
+    fwd = fit_profile(body, s, w, valid, reverse=False, fix_scale=False, init=inits[False])
+    rev = fit_profile(body, s, w, valid, reverse=True, fix_scale=False, init=inits[True])
     fits = [f for f in (fwd, rev) if f is not None]
     if not fits:
         return Detection(reason="not_found")
@@ -558,7 +587,7 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
     det.fit_rms = float(best.rms / (2.0 * body.r_max_px))
     if det.reason == "partly_visible":
         det.ok = False
-    elif det.fit_rms > ctx.min_fit_quality:
+    elif det.fit_rms > ctx.min_fit_quality or not 0.6 < best.amp < 1.6:
         det.reason = "poor_fit"
     elif abs(best.scale - 1.0) > 0.05:
         det.reason = "length_mismatch"

@@ -83,23 +83,29 @@ class _Tracker:
             return h2, t2
         return h2 + a * (h2 - h1), t2 + a * (t2 - t1)
 
-    def step(self, k: int, d: np.ndarray, sigma: float) -> Detection:
+    def step(self, k: int, frame: np.ndarray, fg) -> Detection:
+        """Measure frame ``k``; ``fg(roi)`` returns (foreground of roi, origin, sigma)."""
         body = self.ctx.body
         pred = self.predict(k)
         tried = []
-        if pred is not None and self.polarity is not None:
+        if pred is not None and self.polarity is not None and self.contrast is not None:
             h, t = pred
-            det = measure(self.ctx, d, (0, 0), sigma, (h + t) / 2.0, h - t, self.polarity,
-                          self.contrast, h)
+            pad = 2.0 * body.r_max_px + 0.1 * body.length_px + 12.0
+            roi = (min(h[0], t[0]) - pad, min(h[1], t[1]) - pad,
+                   max(h[0], t[0]) + pad, max(h[1], t[1]) + pad)
+            d, origin, sigma = fg(roi)
+            det = measure(self.ctx, d, origin, sigma, (h + t) / 2.0, h - t, self.polarity,
+                          self.contrast, h, fast=True)
             tried.append(det)
             if det.head_px is not None and self._plausible(det, pred):
                 return self._accept(k, det)
+        d, origin, sigma = fg(None)
         center = None if pred is None else (pred[0] + pred[1]) / 2.0
-        cands = find_candidates(d, (0, 0), sigma, body, self.contrast, self.polarity, center)
+        cands = find_candidates(d, origin, sigma, body, self.contrast, self.polarity, center)
         if not cands and self.polarity is not None:
-            cands = find_candidates(d, (0, 0), sigma, body, None, None, center)
+            cands = find_candidates(d, origin, sigma, body, None, None, center)
         for cand in cands:
-            det = measure(self.ctx, d, (0, 0), sigma, cand.center, cand.direction,
+            det = measure(self.ctx, d, origin, sigma, cand.center, cand.direction,
                           cand.polarity, None, None if pred is None else pred[0])
             tried.append(det)
             if det.head_px is not None:
@@ -115,7 +121,7 @@ class _Tracker:
         h, t = pred
         tol = 0.25 * self.ctx.body.length_px
         return (np.hypot(*(det.head_px - h)) < tol and np.hypot(*(det.tail_px - t)) < tol
-                and det.fit_rms < 2 * self.ctx.min_fit_quality)
+                and (det.ok or det.reason == "partly_visible"))
 
     def _accept(self, k: int, det: Detection) -> Detection:
         if det.ok or det.reason == "partly_visible":
@@ -125,17 +131,39 @@ class _Tracker:
         return det
 
 
-def _foreground(frame: np.ndarray, bg: np.ndarray, grid, rows: tuple[float, float]):
-    gain, sigma = gain_and_noise(frame, bg, grid)
-    d = frame.astype(np.float32) - np.float32(gain) * bg
-    h = frame.shape[0]
-    lo = int(np.ceil(rows[0]))
-    hi = int(np.floor(rows[1])) + 1
-    if lo > 0:
-        d[:min(lo, h)] = np.nan
-    if hi < h:
-        d[max(hi, 0):] = np.nan
-    return d, sigma
+class _Foreground:
+    """``frame - gain * background`` on a region, NaN where the body cannot be seen."""
+
+    def __init__(self, background: np.ndarray, rows: tuple[float, float]):
+        self.bg = background
+        self.grid = sparse_grid(background.shape)
+        self.rows = rows
+
+    def bind(self, frame: np.ndarray):
+        gain, sigma = gain_and_noise(frame, self.bg, self.grid)
+        h, w = frame.shape
+
+        def fg(roi):
+            if roi is None:
+                u0, v0, u1, v1 = 0, 0, w, h
+            else:
+                u0 = int(max(0, np.floor(roi[0])))
+                v0 = int(max(0, np.floor(roi[1])))
+                u1 = int(min(w, np.ceil(roi[2]) + 1))
+                v1 = int(min(h, np.ceil(roi[3]) + 1))
+                if u1 - u0 < 4 or v1 - v0 < 4:
+                    u0, v0, u1, v1 = 0, 0, w, h
+            d = frame[v0:v1, u0:u1].astype(np.float32)
+            d -= np.float32(gain) * self.bg[v0:v1, u0:u1]
+            lo = int(np.ceil(self.rows[0])) - v0
+            hi = int(np.floor(self.rows[1])) + 1 - v0
+            if lo > 0:
+                d[:min(lo, d.shape[0])] = np.nan
+            if hi < d.shape[0]:
+                d[max(hi, 0):] = np.nan
+            return d, (u0, v0), sigma
+
+        return fg
 
 
 def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
@@ -252,7 +280,7 @@ def track_frames(frames, background: np.ndarray, camera: Camera, vehicle: Vehicl
     body = BodyModel(vehicle_shape(vehicle), camera.mm_per_px)
     h, w = background.shape
     ctx = FrameContext(body, (h, w), usable_rows(camera, h, medium))
-    grid = sparse_grid((h, w))
+    fore = _Foreground(background, ctx.usable_rows)
     tracker = _Tracker(ctx)
     dets: list[tuple[int, Detection]] = []
     try:
@@ -260,8 +288,7 @@ def track_frames(frames, background: np.ndarray, camera: Camera, vehicle: Vehicl
             if img.shape != background.shape:
                 raise InputError(f"frame {k}: size {img.shape} differs from the first frames "
                                  f"{background.shape}")
-            d, sigma = _foreground(img, background, grid, ctx.usable_rows)
-            det = tracker.step(k, d, sigma)
+            det = tracker.step(k, img, fore.bind(img))
             dets.append((k, det))
             if sink is not None:
                 sink.add(k, img, det)
