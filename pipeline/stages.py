@@ -381,6 +381,7 @@ def run_inputs(cfg: RunConfig) -> dict[str, Path]:
         files["reference.table"] = cfg.reference.table
     if cfg.vehicle.shape_csv is not None:
         files["vehicle.shape_csv"] = cfg.vehicle.shape_csv
+    files.update(truth_files(cfg))
     return files
 
 
@@ -713,6 +714,78 @@ def do_monte_carlo(cfg: RunConfig, es_json: Path, paths: Paths, n: int, seed: in
     write_json(paths.p("mc_summary.json"), clean_json(summary))
 
 
+# ---------------------------------------------------------------------- synthetic truth
+
+def truth_files(cfg: RunConfig) -> dict[str, Path]:
+    """A synthetic run's ``[truth]`` files (label -> path), empty for a real run."""
+    t = cfg.raw.get("truth")
+    if not cfg.synthetic or not isinstance(t, dict):
+        return {}
+    out = {}
+    for k in ("onshore", "underwater", "entry_state", "accel"):
+        if isinstance(t.get(k), str):
+            out[f"truth.{k}"] = (cfg.root / t[k]).resolve()
+    return out
+
+
+def _track_vs_truth(track_csv: Path, truth_csv: Path, cam) -> dict | None:
+    tr = read_csv(track_csv, "track", TRACK_COLUMNS)
+    tu = read_csv(truth_csv, "truth track", ("frame", "head_x_mm", "head_y_mm", "tail_x_mm",
+                                              "tail_y_mm", "slope_deg", "visible"))
+    m = tr.merge(tu, on="frame", suffixes=("", "_true"))
+    full = m[m["visible_true"] >= 0.999]
+    meas = full[full["ok"] == 1]
+    if full.empty:
+        return None
+    out = {"frames_full_view": int(len(full)), "ok_fraction_full_view": len(meas) / len(full)}
+    if not meas.empty:
+        px = cam.mm_per_px
+        eh = np.hypot(meas["head_x_mm"] - meas["head_x_mm_true"],
+                      meas["head_y_mm"] - meas["head_y_mm_true"]) / px
+        et = np.hypot(meas["tail_x_mm"] - meas["tail_x_mm_true"],
+                      meas["tail_y_mm"] - meas["tail_y_mm_true"]) / px
+        out.update({"head_rms_px": float(np.sqrt(np.mean(eh ** 2))),
+                    "tail_rms_px": float(np.sqrt(np.mean(et ** 2))),
+                    "slope_rms_deg": float(np.sqrt(np.mean(
+                        (meas["slope_deg"] - meas["slope_deg_true"]) ** 2)))})
+    return out
+
+
+def truth_check(cfg: RunConfig, paths: Paths, es: dict) -> dict | None:
+    """A synthetic run: the pipeline's measurements against the exact truth."""
+    from pipeline import compare as C
+
+    files = truth_files(cfg)
+    if not files:
+        return None
+    out: dict = {}
+    if "truth.entry_state" in files and es.get("source") == "measured":
+        te = read_json(require_file(files["truth.entry_state"], "[truth] entry_state"),
+                       "truth entry state")
+        out["entry_state"] = C.compare_entry_state(es, te)
+    for cam in ("onshore", "underwater"):
+        key = f"truth.{cam}"
+        if key in files and cam in cfg.cameras and paths.p(f"track_{cam}.csv").is_file():
+            r = _track_vs_truth(paths.p(f"track_{cam}.csv"),
+                                require_file(files[key], f"[truth] {cam}"), cfg.camera(cam))
+            if r is not None:
+                out[f"track_{cam}"] = r
+    if "truth.accel" in files and cfg.accelerometer is not None:
+        ta = read_json(require_file(files["truth.accel"], "[truth] accel"), "truth accel")
+        acc = read_csv(paths.p("accel.csv"), "accelerometer table", ("t_s", "axial_g", "radial_g"))
+        t = acc["t_s"].to_numpy(float)
+        lo, hi = ta.get("window_s", [t[0], t[-1]])
+        win = (t >= lo) & (t <= hi)
+        out["accel"] = {}
+        for chan in ("radial", "axial"):
+            if f"peak_{chan}_g" not in ta:
+                continue
+            tv = float(ta[f"peak_{chan}_g"])
+            v, tp = C.find_peak(t[win], acc[f"{chan}_g"].to_numpy(float)[win], -1 if tv < 0 else 1)
+            out["accel"][chan] = C.compare_peak(v, tp, tv, ta.get(f"peak_{chan}_time_s"))
+    return out
+
+
 # ---------------------------------------------------------------------- comparison
 
 def do_compare(cfg: RunConfig, paths: Paths, out: Path) -> None:
@@ -812,6 +885,7 @@ def do_compare(cfg: RunConfig, paths: Paths, out: Path) -> None:
             "n": mc["n"], "seed": mc["seed"], "n_overturned": mc["n_overturned"],
             "peaks": mc["peaks"], "final_theta_deg": mc["final_theta_deg"]},
         "sensor_from_tail_m": sensor_station(cfg),
+        "truth": truth_check(cfg, paths, es),
     }
     comp["verdict"] = C.evaluate_tolerances(comp, cfg.tolerances)
     write_json(out, clean_json(comp))
@@ -1026,6 +1100,10 @@ def build_stages(cfg: RunConfig, paths: Paths, opts: Options) -> list[Stage]:
     if cfg.accelerometer is not None:
         cmp_inputs["accel"] = P("accel.csv")
     cmp_inputs["mc_summary"] = P("mc_summary.json")
+    cmp_inputs.update(truth_files(cfg))
+    for name in ("onshore", "underwater"):
+        if name in cfg.cameras:
+            cmp_inputs[f"track_{name}"] = P(f"track_{name}.csv")
     stages.append(Stage(
         "compare", cmp_inputs,
         {"tolerances": cfg.tolerances,

@@ -187,6 +187,27 @@ def _rms(a) -> float:
     return math.sqrt(sum(x * x for x in a) / len(a)) if a else float("nan")
 
 
+def truth_rows(comp: dict) -> list[list[str]]:
+    """Pipeline measurements against a synthetic run's exact truth (empty for real runs)."""
+    t = comp.get("truth") or {}
+    rows = []
+    for k, r in ((t.get("entry_state") or {}).get("keys") or {}).items():
+        rows.append([f"entry state {k}", fmt(r["measured"], 4), fmt(r["published"], 4),
+                     fmt(r["difference"], 4), f"z = {fmt(r['z'], 2)}"])
+    for cam in ("onshore", "underwater"):
+        r = t.get(f"track_{cam}")
+        if r:
+            rows.append([f"{cam} track: head / tail RMS [px]",
+                         f"{fmt(r.get('head_rms_px'), 2)} / {fmt(r.get('tail_rms_px'), 2)}", "0", "-",
+                         f"{r['frames_full_view']} frames in full view"])
+            rows.append([f"{cam} track: slope RMS [deg]", fmt(r.get("slope_rms_deg"), 3), "0",
+                         "-", f"ok on {100 * r['ok_fraction_full_view']:.0f} % of them"])
+    for chan, p in ((t.get("accel") or {}).items()):
+        rows.append([f"accelerometer {chan} peak [g]", fmt(p["sim_g"], 2), fmt(p["data_g"], 2),
+                     fmt(p["error_g"], 2), f"time error {fmt(p['time_error_s'], 4)} s"])
+    return rows
+
+
 def verdict_text(comp: dict) -> tuple[str, str]:
     v = comp.get("verdict") or {}
     checks = v.get("checks", [])
@@ -243,7 +264,15 @@ def render_html(ctx: dict, figs: dict) -> str:
                  + _table(["input file", "SHA-256", "bytes"], prov_rows)
                  + "<p>Run configuration (run.toml):</p><pre>" + _esc(prov["config_text"]) + "</pre>")
     assumptions = "<ul>" + "".join(f"<li>{_esc(a)}</li>" for a in ctx["assumptions"]) + "</ul>"
+    trows = truth_rows(comp)
+    truth_html = ""
+    if trows:
+        truth_html = ("<h3>Pipeline check against the synthetic truth</h3><p>The run is "
+                      "synthetic: its exact truth tells how well the tracking, the regression and "
+                      "the filter recovered it.</p>"
+                      + _table(["quantity", "measured", "truth", "difference", "note"], trows))
     return tpl.substitute(
+        truth_section=truth_html,
         run_name=_esc(run["name"]), run_description=_esc(run.get("description", "")),
         synthetic_note=synthetic, verdict_class=vclass, verdict_text=_esc(vtext),
         entry_source=_esc(es.get("note", "")),
@@ -296,6 +325,10 @@ def write_pdf(path, ctx: dict, figs: dict) -> None:
                     "not a recording.", ""]
     summary += [f"Verdict: {vtext}", "", ctx["entry_state"].get("note", ""), ""]
     summary += _lines_table(["quantity", "measured ± std", "published", "z"], entry_rows(ctx))
+    trows = truth_rows(comp)
+    if trows:
+        summary += ["", "Pipeline check against the synthetic truth:"]
+        summary += _lines_table(["quantity", "measured", "truth", "diff", "note"], trows)
     ch, crow = comparison_rows(comp)
     tables = _lines_table(ch, crow) + [""]
     prow = peak_rows(comp)
