@@ -363,9 +363,10 @@ def derivative(t, state, p: Params, xp=NP):
 
     Raises
     ------
-    ZeroDivisionError / FloatingPointError are not caught here; the
-    integrator checks the mass-matrix determinant and the finiteness of the
-    state and raises ModelError naming the time and the case.
+    ZeroDivisionError("singular mass matrix", case) when the mass matrix is
+    not positive definite, FloatingPointError("non-finite ...", case) when its
+    determinant is NaN; the integrator turns both into ModelError naming the
+    time, the case and the state.
     """
     x, y, th, u, w, om, xa = state
     s = xp.sin(th)
@@ -422,7 +423,14 @@ def derivative(t, state, p: Params, xp=NP):
     m33 = p.j + l66
     det = m22 * m33 - m23 * m23
     if not xp.all_positive(det):
-        bad = 0 if xp is not NP else int(np.argmin(det))
+        if xp is NP:
+            nan = np.isnan(det)
+            bad = int(np.argmax(nan)) if nan.any() else int(np.argmin(det))
+            nan = bool(nan.any())
+        else:
+            bad, nan = 0, det != det
+        if nan:
+            raise FloatingPointError("non-finite state or loads", bad)
         raise ZeroDivisionError("singular mass matrix", bad)
     du = rhs_u / p.m
     dw = (m33 * rhs_w - m23 * rhs_q) / det

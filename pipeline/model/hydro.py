@@ -143,7 +143,8 @@ class ImmersionTables:
         """Panel index of stations x (already clipped to [0, L])."""
         if self._lut is None:
             return np.clip(np.searchsorted(self.nodes, x, side="right") - 1, 0, self._n - 1)
-        k = np.minimum((x * self._lut_scale).astype(np.intp), self._lut_m)
+        # (a NaN station casts to a huge negative integer: clamp, the NaN propagates via t)
+        k = np.minimum(np.maximum((x * self._lut_scale).astype(np.intp), 0), self._lut_m)
         i = self._lut[k]
         nxt = self.nodes[np.minimum(i + 1, self._n)]
         return np.minimum(i + (x >= nxt), self._n - 1)
@@ -214,6 +215,8 @@ class ImmersionTables:
         if x >= self.length_m:
             return self._total_list
         i = bisect.bisect_right(self._nodes_list, x) - 1
+        if i >= self._n:                                  # only a NaN station gets here
+            return [math.nan] * 7
         t = x - self._nodes_list[i]
         c0, c1, c2, c3 = self._coef_list[i]
         # Horner, unrolled over the 7 quantities (this is the hot loop of one case)

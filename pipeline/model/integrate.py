@@ -144,6 +144,10 @@ def _event_values(state, aux, p, xp, lim):
     return (contact, full, over), way
 
 
+def _why(exc: Exception) -> str:
+    return str(exc.args[0]) if exc.args else type(exc).__name__
+
+
 def _fail(t, case, state, why):
     names = ", ".join(f"{n}={float(v):.6g}" for n, v in zip(_STATE_NAMES, state))
     where = "" if case is None else f" case {case}"
@@ -186,8 +190,8 @@ def simulate(body: Body, entry: EntryState, t_end_s: float = 0.15, dt_s: float =
     f = derivative
     try:
         k1, aux = f(t, st, p, PY)
-    except (ZeroDivisionError, ValueError, OverflowError) as exc:
-        _fail(t, None, st, str(exc))
+    except (ZeroDivisionError, FloatingPointError, ValueError, OverflowError) as exc:
+        _fail(t, None, st, _why(exc))
     prev, w0 = _event_values(st, aux, p, PY, lim)
     for i, v in enumerate(prev):
         if v >= 0:
@@ -213,8 +217,8 @@ def simulate(body: Body, entry: EntryState, t_end_s: float = 0.15, dt_s: float =
             if not all(math.isfinite(v) for v in st):
                 _fail(t, None, st, "non-finite state")
             k1, aux = f(t, st, p, PY)
-        except (ZeroDivisionError, ValueError, OverflowError) as exc:
-            _fail(t, None, st, str(exc))
+        except (ZeroDivisionError, FloatingPointError, ValueError, OverflowError) as exc:
+            _fail(t, None, st, _why(exc))
         cur, wc = _event_values(st, aux, p, PY, lim)
         for i in range(3):
             if math.isnan(ev[i]) and cur[i] >= 0 > prev[i]:
@@ -283,9 +287,9 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
         try:
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
                 d, a = derivative(tt, s, p, NP)
-        except ZeroDivisionError as exc:
+        except (ZeroDivisionError, FloatingPointError) as exc:
             bad = int(exc.args[1]) if len(exc.args) > 1 else 0
-            _fail(tt, bad, s[:, bad], str(exc.args[0]))
+            _fail(tt, bad, s[:, bad], _why(exc))
         return np.array(d), a
 
     k1, aux = f(t, st)

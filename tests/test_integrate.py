@@ -1,0 +1,154 @@
+"""RK4 integration, batch runs and events."""
+
+import math
+
+import numpy as np
+import pytest
+
+import pipeline.model.integrate as integ
+from pipeline.errors import ModelError
+from pipeline.model import (COLUMNS, Body, CoefficientTable, EntryState, HydroModel, simulate,
+                            simulate_batch)
+
+PAPER = dict(length_m=2.0, mass_kg=65.1, cg_from_tail_m=1.08, pitch_inertia_kgm2=33.56)
+BODY = Body(**PAPER)
+ENTRY = EntryState(21.7, 19.48, math.radians(59.93), math.radians(25.43))
+
+
+def test_rk4_error_falls_sixteenfold_when_dt_halves():
+    # oracle: classic RK4 is 4th order; on a smooth problem (fully immersed, all
+    # loads on) successive differences fall by 2^4 = 16 when dt halves
+    e = EntryState.from_degrees(20.0, 60.0, 10.0, 30.0, nose_height_m=-3.0)
+    finals = []
+    for dt in (8e-3, 4e-3, 2e-3):
+        r = simulate(BODY, e, t_end_s=0.4, dt_s=dt)
+        finals.append(np.array([r["theta_deg"][-1], r["x_m"][-1], r["y_m"][-1]]))
+    e1 = np.abs(finals[0] - finals[1])
+    e2 = np.abs(finals[1] - finals[2])
+    ratio = e1 / e2
+    assert np.all((ratio > 13) & (ratio < 19)), ratio
+
+
+def test_step_size_convergence_on_the_entry():
+    # measured (docs/model.md): against dt = 1e-5 s the default dt = 1e-4 s is within
+    # 2.4e-4 deg in slope and 1.0e-3 g in radial load over the published entry; the
+    # bound is the next decade. (The blunt stern face makes d lambda/dt jump at full
+    # immersion, which caps RK4's order there; model-notes' 1e-4 deg at dt = 1e-3 s
+    # is not reached: 6.7e-3 deg is measured.)
+    ref = simulate(BODY, ENTRY, t_end_s=0.1, dt_s=1e-5, record_every=10)
+    a = simulate(BODY, ENTRY, t_end_s=0.1, dt_s=1e-4)
+    assert np.max(np.abs(a["theta_deg"] - ref["theta_deg"])) < 1e-3
+    assert np.max(np.abs(a["radial_g"] - ref["radial_g"])) < 1e-2
+
+
+def test_batch_equals_single_runs():
+    rng = np.random.default_rng(3)
+    entries = [EntryState.from_degrees(rng.uniform(15, 25), rng.uniform(45, 75),
+                                       rng.uniform(-15, 15), rng.uniform(-45, 45))
+               for _ in range(6)] + [ENTRY]
+    bodies = [BODY.with_(mass_kg=60.0 + i, pitch_inertia_kgm2=30.0 + i) for i in range(7)]
+    for hydro in (HydroModel(), HydroModel(wetted="axial")):
+        b = simulate_batch(bodies, entries, t_end_s=0.08, dt_s=2e-4, hydro=hydro,
+                           sensor_from_tail_m=1.9, record_every=5)
+        assert b["x_m"].shape == (7, len(b.t_s))
+        for i in (0, 3, 6):
+            s = simulate(bodies[i], entries[i], t_end_s=0.08, dt_s=2e-4, hydro=hydro,
+                         sensor_from_tail_m=1.9, record_every=5)
+            assert np.array_equal(s.t_s, b.t_s)
+            for c in COLUMNS[1:]:
+                assert np.allclose(s[c], b[c][i], rtol=1e-9, atol=1e-9), c
+            for k, v in s.events.items():
+                assert (math.isnan(v) and math.isnan(b.events[k][i])) or \
+                    v == pytest.approx(b.events[k][i], abs=1e-9), k
+            c = b.case(i)
+            assert np.allclose(c["theta_deg"], s["theta_deg"], atol=1e-9)
+
+
+def test_contact_time_of_a_drop():
+    # oracle: a non-rotating body falling from height h touches at the root of
+    # h = vy t + g t^2 / 2 (the event is interpolated inside the step)
+    h, vy, g = 0.8, 2.0, 9.81
+    e = EntryState(5.0, vy, math.radians(45.0), 0.0, nose_height_m=h)
+    r = simulate(BODY, e, t_end_s=0.4, dt_s=1e-3)
+    t_exact = (-vy + math.sqrt(vy * vy + 2 * g * h)) / g
+    assert r.events["t_contact_s"] == pytest.approx(t_exact, abs=1e-6)
+    i = np.searchsorted(r.t_s, t_exact)
+    assert r["immersed_m"][i - 1] == 0.0 and r["immersed_m"][i + 1] > 0.0
+
+
+def test_full_immersion_and_overturn_events_follow_the_columns():
+    r = simulate(BODY, ENTRY, t_end_s=0.15)
+    tf = r.events["t_full_s"]
+    assert 0.08 < tf < 0.1
+    im = r["immersed_m"]
+    assert np.all(im[r.t_s < tf - 1e-4] < 2.0) and np.all(im[r.t_s > tf + 1e-4] == 2.0)
+    # default overturn: slope leaves (0, 90) deg; here it passes the vertical
+    to = r.events["t_overturn_s"]
+    th = r["theta_deg"]
+    k = int(np.argmax(th >= 90.0))
+    assert r.t_s[k - 1] <= to <= r.t_s[k]
+    assert r.events["overturn_dir"] == 1.0 and r.overturned
+    # the |alpha| criterion: alpha stays far below 90 deg for this entry
+    r2 = simulate(BODY, ENTRY, t_end_s=0.15, hydro=HydroModel(overturn="alpha"))
+    assert math.isnan(r2.events["t_overturn_s"]) and not r2.overturned
+
+
+def test_upward_overturn_is_flagged_per_case():
+    # a strongly nose-up entry pitches up through the horizontal; a neutral one does not
+    entries = [EntryState.from_degrees(20.0, 20.0, -20.0, -120.0),
+               EntryState.from_degrees(20.0, 60.0, 0.0, 0.0)]
+    b = simulate_batch(BODY, entries, t_end_s=0.3, dt_s=5e-4)
+    assert b.overturned.tolist() == [True, False]
+    assert b.events["overturn_dir"][0] == -1.0
+    k = int(np.argmax(b["theta_deg"][0] <= 0.0))
+    assert b.t_s[k - 1] <= b.events["t_overturn_s"][0] <= b.t_s[k]
+
+
+def test_to_frame_columns_in_order():
+    r = simulate(BODY, ENTRY, t_end_s=0.01, dt_s=1e-3)
+    df = r.to_frame()
+    assert list(df.columns[:len(COLUMNS)]) == list(COLUMNS)
+    assert len(df) == 11 and df["t_s"].iloc[-1] == pytest.approx(0.01)
+    assert df["x_m"].iloc[0] == 0.0 and df["y_m"].iloc[0] == 0.0        # origin at the entry CG
+
+
+def test_record_every_keeps_the_last_step():
+    r = simulate(BODY, ENTRY, t_end_s=0.01, dt_s=1e-3, record_every=3)
+    assert r.t_s.tolist() == pytest.approx([0, 0.003, 0.006, 0.009, 0.01])
+    b = simulate_batch(BODY, [ENTRY], t_end_s=0.01, dt_s=1e-3, record_every=3)
+    assert b.t_s.tolist() == pytest.approx(r.t_s.tolist())
+
+
+@pytest.mark.parametrize("kw, msg", [(dict(dt_s=0.0), "dt"), (dict(dt_s=-1e-4), "dt"),
+                                     (dict(t_end_s=float("nan")), "t_end"),
+                                     (dict(record_every=0), "record_every")])
+def test_bad_integration_parameters(kw, msg):
+    with pytest.raises(ValueError, match=msg):
+        simulate(BODY, ENTRY, **kw)
+
+
+def test_non_finite_state_fails_loudly():
+    # a table with absurd coefficients overflows the state: ModelError names time and state
+    huge = CoefficientTable([1.0], [0.0, 90.0], [[1e305, 1e305]], [[0.0, 0.0]], [[0.0, 0.0]])
+    e = EntryState.from_degrees(20.0, 60.0, 5.0, 0.0, nose_height_m=-3.0)
+    with pytest.raises(ModelError, match=r"t = [0-9.e-]+ s.*(non-finite|overflow).*theta_rad="):
+        simulate(BODY, e, t_end_s=0.01, dt_s=1e-3, hydro=HydroModel(viscous="table", table=huge))
+    with pytest.raises(ModelError, match="case 0"):
+        simulate_batch(BODY, [e], t_end_s=0.01, dt_s=1e-3,
+                       hydro=HydroModel(viscous="table", table=huge))
+
+
+def test_singular_mass_matrix_fails_loudly(monkeypatch):
+    real = integ.make_params
+
+    def broken(*a, **k):
+        p, st = real(*a, **k)
+        p.j = -1e3 if np.ndim(p.j) == 0 else np.full_like(p.j, -1e3)   # J + l66 < 0
+        return p, st
+
+    monkeypatch.setattr(integ, "make_params", broken)
+    e = EntryState.from_degrees(20.0, 60.0, 5.0, 0.0, nose_height_m=-3.0)
+    with pytest.raises(ModelError, match="singular mass matrix"):
+        simulate(BODY, e, t_end_s=0.01, dt_s=1e-3)
+    with pytest.raises(ModelError, match="singular mass matrix"):
+        simulate_batch(BODY, [e, e], t_end_s=0.01, dt_s=1e-3)
