@@ -87,9 +87,19 @@ def trajectory_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None,
         ax.plot(x0 + np.asarray(s["dx_data_mm"]) / 1000.0, y0 + np.asarray(s["dy_data_mm"]) / 1000.0,
                 m, mfc="none", color=c, ms=5, label=SOURCE_LABEL.get(src, src))
     ax.axhline(0.0, color="#2e86c1", lw=0.8, ls="--")
+    # frame the water entry (the on-shore flight runs out of view on the left)
+    xs = [np.asarray(sim["x_m"], float)]
+    ys = [np.asarray(sim["y_m"], float)]
+    for line in ax.lines[-len(traj):] if traj else []:
+        xs.append(np.asarray(line.get_xdata(), float))
+        ys.append(np.asarray(line.get_ydata(), float))
+    xa, ya = np.concatenate(xs), np.concatenate(ys)
+    pad = 0.15 * max(np.ptp(xa), np.ptp(ya), 0.5)
+    ax.set_xlim(min(xa.min(), 0.0) - 3 * pad, xa.max() + pad)
+    ax.set_ylim(ya.min() - pad, max(ya.max(), 0.0) + 2 * pad)
     ax.set_xlabel("x along the travel from the CG at entry [m]")
     ax.set_ylabel("y up [m]")
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     ax.set_title("Centre-of-gravity trajectory")
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
@@ -102,7 +112,7 @@ def slope_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None, track
     if mc is not None:
         _band(ax, mc["t_s"], mc["theta_deg_lo"], mc["theta_deg_hi"])
     ax.plot(sim["t_s"], sim["theta_deg"], color=COLORS["sim"], lw=1.8, label="simulation")
-    if track is not None:
+    if track is not None and len(track):
         ax.plot(track["t_s"], track["slope_deg"], ".", color=COLORS["track"], ms=3, alpha=0.6,
                 label="underwater camera (all samples)")
     if "reference" in traj:
