@@ -244,3 +244,22 @@ def test_serially_correlated_errors_inflate_the_covariance():
         cover[corr] = np.mean(hits, axis=0)
     assert cover[True].min() >= 0.8, cover[True]
     assert cover[False].max() <= 0.7, cover[False]
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=200, deadline=None)
+@given(theta=st.floats(-179.0, 179.0), length=st.floats(0.1, 5000.0),
+       f=st.floats(0.0, 1.0), x=st.floats(-1e4, 1e4), y=st.floats(-1e4, 1e4),
+       travel=st.sampled_from([1, -1]))
+def test_pose_round_trip(theta, length, f, x, y, travel):
+    # oracle: a pose built from (tail, slope, length) is recovered exactly (Eqs. 21-22)
+    tail = np.array([x, y])
+    head = tail + length * np.array([travel * math.cos(math.radians(theta)),
+                                     -math.sin(math.radians(theta))])
+    cg, s = cg_and_slope(head, tail, f, travel)
+    assert float(s) == pytest.approx(theta, abs=1e-9)
+    np.testing.assert_allclose(np.hypot(*(cg - tail)), f * length, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(np.hypot(*(head - cg)), (1 - f) * length, rtol=1e-9, atol=1e-9)
