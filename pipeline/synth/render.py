@@ -200,7 +200,7 @@ def _bubbles(sc: Scenario, cam: SynthCamera, st: _Static, t: float):
     u, v = cam.to_px(xs, ys)
     for j in range(len(st_s)):
         if ys[j] < 0.0:
-            discs.append((u[j] / f, v[j] / f, 1.35 * rmax * kpx, 0.55))
+            discs.append((u[j] / f, v[j] / f, 1.3 * rmax * kpx, 0.4))
     if not discs:
         return None
     for cu, cv_, rp, lvl in discs:
@@ -251,7 +251,7 @@ def render_frame(scenario: Scenario, camera_name: str, frame_index: int,
         sub = img[v0:v1, u0:u1]
         img[v0:v1, u0:u1] = sub * (1.0 - alpha) + shade * st.vig[v0:v1, u0:u1]
     if bub is not None:
-        af = np.clip(dens * (1.5 * lk["bubble_front"]) * st.tex_front[bv0:bv1, bu0:bu1], 0.0, 1.0)
+        af = np.clip(dens * (1.2 * lk["bubble_front"]) * st.tex_front[bv0:bv1, bu0:bu1], 0.0, 1.0)
         sub = img[bv0:bv1, bu0:bu1]
         img[bv0:bv1, bu0:bu1] = sub * (1.0 - af) + lk["bubbles"] * st.vig[bv0:bv1, bu0:bu1] * af
     if cam.underwater:
