@@ -234,7 +234,7 @@ def fit_ballistic(t_s, head_xy_m, tail_xy_m, cg_fraction: float, travel: int,
         return np.concatenate([h, tl], axis=1).ravel() - obs
 
     def jac(p):
-        _, _, _, ln = p[0], p[1], p[2], p[6]
+        ln = p[6]
         th = p[4] + p[5] * t
         c, s = np.cos(th), np.sin(th)
         j = np.zeros((n, 4, 7))
@@ -293,7 +293,8 @@ def fit_ballistic(t_s, head_xy_m, tail_xy_m, cg_fraction: float, travel: int,
     # (> 2 / sqrt(n)), the covariance is scaled by the AR(1) variance inflation
     # (1 + rho) / (1 - rho) = n / n_eff, capped at n (one independent sample).
     rs = rw.reshape(n, 4)
-    rho = float(np.sum(rs[1:] * rs[:-1]) / np.sum(rs * rs)) if n > 2 else 0.0
+    ss = float(np.sum(rs * rs))
+    rho = float(np.sum(rs[1:] * rs[:-1]) / ss) if n > 2 and ss > 0.0 else 0.0
     inflation = 1.0
     if serial_correction and rho > 2.0 / math.sqrt(n):
         inflation = min((1.0 + rho) / max(1.0 - rho, 1e-12), float(n))
