@@ -40,8 +40,9 @@ EXPERIMENT_VEHICLE = Vehicle(length_m=2.0, mass_kg=65.1, cg_from_tail_m=1.08,
 PAPER_TABLE2 = ((-10.0, 2.3144), (-5.0, 1.0845), (0.0, -0.2468), (5.0, -1.6628),
                 (10.0, -3.1377))
 #: Default step of ``optimize`` [s] when no run folder sets one: the Eq. 26
-#: searches need ~60 simulations per entry case, and at 1e-3 s the optimum
-#: moves by less than the search accuracy from its 1e-4 s value (docs/studies.md).
+#: searches need ~60 simulations per entry case; at 1e-3 s the optima of
+#: Table 2 differ from their 1e-4 s values by at most 6.5e-3 rad/s, 0.3 % of
+#: the value and 1/20 of the Table 2 tolerance (measured, docs/studies.md).
 OPTIMIZE_DT_S = 1e-3
 
 #: The paper's d(omega*)/d(alpha0) [(rad/s)/deg], least squares through Table 2.
@@ -476,17 +477,15 @@ def write_sweep(out_dir, res: SweepResult) -> list[Path]:
     written.append(out / "summary.csv")
     labels = [_label(res.kind, a, w) for a, w in zip(cs.alpha0_deg, cs.omega0_degs)]
     prefix = "Initial angle of attack" if res.kind == "alpha" else "Initial pitch rate"
-    figs = rep.case_figures(_plot_cases(cs, labels), prefix)
-    pngs = []
-    for stem, fig in figs:
-        p = out / f"{stem}.png"
-        pngs.append((stem, rep.write_png(p, fig)))
-        written.append(p)
-    blocks = _sweep_blocks(res) + [("png", f"{prefix}: {stem}", data) for stem, data in pngs]
+    plot_cases = _plot_cases(cs, labels)
     title = f"Water-entry study: {prefix.lower()} ({res.setup.speed_ms:g} m/s, " \
             f"slope {res.setup.slope_deg:g}°)"
+    text = _sweep_blocks(res)
+    pngs = rep.write_pngs_and_pdf(out, title, text,
+                                  lambda: rep.case_figures(plot_cases, prefix))
+    written += [out / f"{stem}.png" for stem, _ in pngs]
+    blocks = text + [("png", f"{prefix}: {stem}", data) for stem, data in pngs]
     rep.write_html(out / "index.html", title, blocks)
-    rep.write_pdf(out / "report.pdf", title, blocks, [f for _, f in figs])
     params = {"kind": res.kind, "values": res.values, "t_end_s": res.t_end_s,
               **res.setup.describe()}
     write_json(out / "provenance.json", _provenance("sweep", params))
@@ -554,7 +553,7 @@ def objective_batch(setup: StudySetup, alpha0_deg: np.ndarray, omega0_rads: np.n
     """Eq. 26 objective U [rad] for N (alpha0, omega0) pairs (one batch simulation).
 
     For the ``"immersion"`` objective the cases are first run to a shorter
-    horizon, 1.5 L / V (about 1.5 times the time to full immersion), and only
+    horizon, 1.25 L / V (about 1.25 times the time to full immersion), and only
     those not yet fully immersed are run on to T. With a fixed step the
     trajectory up to any time does not depend on the end time, so this gives
     exactly the values of runs to T.
@@ -564,7 +563,7 @@ def objective_batch(setup: StudySetup, alpha0_deg: np.ndarray, omega0_rads: np.n
     a0, w0 = np.broadcast_arrays(a0, w0)
     names = [str(i) for i in range(a0.size)]
     if objective == "immersion":
-        t1 = min(T_s, 1.5 * setup.vehicle.length_m / setup.speed_ms)
+        t1 = min(T_s, 1.25 * setup.vehicle.length_m / setup.speed_ms)
         cs = simulate_cases(setup, a0, np.degrees(w0), t1, names=names)
         alpha_full = cs.alpha_full_deg.copy()
         alpha_end = cs.alpha_deg[:, -1].copy()
@@ -782,22 +781,27 @@ def write_optimize(out_dir, res: OptimizeResult) -> list[Path]:
     write_csv(out / "summary.csv", res.summary)
     written.append(out / "summary.csv")
     labels = [f"α0 = {a:+g}°, ω0* = {g.x:+.4f} rad/s" for a, g in zip(res.alphas_deg, res.golden)]
-    figs = rep.case_figures(_plot_cases(cs, labels), "Optimal initial pitch rate")
+    plot_cases = _plot_cases(cs, labels)
+    grids = None
     if res.grids:
-        figs.append(("objective", rep.objective_figure(
-            [{"label": f"α0 = {a:+g}°", "omega_rads": c.x, "U_deg": np.degrees(c.U),
-              "omega_opt_rads": g.x} for a, c, g in zip(res.alphas_deg, res.grids, res.golden)],
-            "Eq. 26 objective on the unimodality grid")))
-    pngs = []
-    for stem, fig in figs:
-        p = out / f"{stem}.png"
-        pngs.append((stem, rep.write_png(p, fig)))
-        written.append(p)
-    blocks = _optimize_blocks(res) + [("png", stem, data) for stem, data in pngs]
+        grids = [{"label": f"α0 = {a:+g}°", "omega_rads": c.x, "U_deg": np.degrees(c.U),
+                  "omega_opt_rads": g.x}
+                 for a, c, g in zip(res.alphas_deg, res.grids, res.golden)]
+
+    def make_figures():
+        figs = rep.case_figures(plot_cases, "Optimal initial pitch rate")
+        if grids:
+            figs.append(("objective", rep.objective_figure(
+                grids, "Eq. 26 objective on the unimodality grid")))
+        return figs
+
     title = (f"Optimal initial pitch rate (Eq. 26), {res.setup.speed_ms:g} m/s, "
              f"slope {res.setup.slope_deg:g}°")
+    text = _optimize_blocks(res)
+    pngs = rep.write_pngs_and_pdf(out, title, text, make_figures)
+    written += [out / f"{stem}.png" for stem, _ in pngs]
+    blocks = text + [("png", stem, data) for stem, data in pngs]
     rep.write_html(out / "index.html", title, blocks)
-    rep.write_pdf(out / "report.pdf", title, blocks, [f for _, f in figs])
     params = {"alphas_deg": res.alphas_deg, "T_s": res.T_s, "objective": res.objective,
               "tol_rads": res.tol_rads, "grid": int(res.grids[0].x.size) if res.grids else 0,
               "brent": res.brent is not None, **res.setup.describe()}

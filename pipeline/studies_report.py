@@ -239,3 +239,41 @@ def write_pdf(path: Path, title: str, blocks: Sequence[tuple], figures: Sequence
             pdf.savefig(_text_page(title, text_blocks))
             for fig in figures:
                 pdf.savefig(fig)
+
+
+def _pdf_job(path, title, blocks, make_figures):
+    write_pdf(path, title, blocks, [f for _, f in make_figures()])
+
+
+def write_pngs_and_pdf(out: Path, title: str, blocks: Sequence[tuple], make_figures,
+                       parallel: bool = True) -> list[tuple[str, bytes]]:
+    """Render the figures of ``make_figures() -> [(stem, Figure)]`` as PNGs and a PDF.
+
+    The PDF (``out/report.pdf``) is drawn in a forked child process while this
+    one draws the PNGs (``out/<stem>.png``): the two renderings are
+    independent and each takes about as long as the other. Without ``fork``,
+    or with ``parallel=False``, they are drawn one after the other. Returns
+    ``[(stem, png bytes)]``. A failure of the child raises RuntimeError.
+    """
+    child = None
+    pdf_path = out / "report.pdf"
+    text_blocks = [b for b in blocks if b[0] != "png"]
+    if parallel:
+        import multiprocessing as mp
+
+        try:
+            ctx = mp.get_context("fork")
+        except ValueError:
+            ctx = None
+        if ctx is not None:
+            child = ctx.Process(target=_pdf_job, args=(pdf_path, title, text_blocks, make_figures))
+            child.start()
+    figs = make_figures()
+    pngs = [(stem, write_png(out / f"{stem}.png", fig)) for stem, fig in figs]
+    if child is None:
+        write_pdf(pdf_path, title, text_blocks, [f for _, f in figs])
+    else:
+        child.join()
+        if child.exitcode != 0:
+            raise RuntimeError(f"{pdf_path.name}: the PDF renderer failed (exit {child.exitcode})")
+    return pngs
