@@ -313,3 +313,38 @@ def test_cli_unwritable_folder_one_line_error(tmp_path):
 def test_cli_bad_scale_one_line_error(tmp_path):
     out = _cli(str(tmp_path / "x"), "--scale", "3", "--quiet")
     assert out.returncode == 2 and "--scale" in out.stderr and len(out.stderr.splitlines()) == 1
+
+
+def test_paper_run_keeps_published_reference(tmp_path):
+    # the shipped run.toml's published sections must survive regeneration (issue 3)
+    from pipeline.sensors import read_accel_mcap
+
+    out = tmp_path / "paper"
+    write_run(out, make_scenario("paper", 0, **SMALL), accel_format="ros2")
+    cfg = load_run(out)
+    shipped = load_run(TABLE1.parents[1])
+    assert cfg.vehicle == shipped.vehicle and cfg.water == shipped.water
+    assert cfg.simulation == shipped.simulation and cfg.tolerances == shipped.tolerances
+    assert cfg.reference.entry_state == shipped.reference.entry_state
+    assert (cfg.reference.peak_radial_g, cfg.reference.peak_time_s) == (-25.0, 0.07)
+    assert (out / "reference/table1.csv").read_bytes() == TABLE1.read_bytes()
+    assert "rendering of published data" in cfg.description.lower()
+    assert "not a recording" in cfg.description.lower()
+    log = read_accel_mcap(cfg.accelerometer.mcap, cfg.accelerometer.topic)
+    assert log.encoding == "ros2"
+    # a short on-shore window still leaves >= 5 sampled frames in the air
+    on = cfg.camera("onshore")
+    assert -on.t0_s * on.fps / on.sample_every >= 5
+
+
+def test_shipped_run_truth_matches_generator():
+    # the committed truth files are what `waterentry synth --scenario paper --seed 0` writes
+    run = TABLE1.parents[1]
+    sc = make_scenario("paper", 0)
+    df = pd.read_csv(run / "truth/underwater.csv")
+    ref = pd.DataFrame(truth_rows(sc, "underwater"))
+    assert np.allclose(df.to_numpy(float), ref[df.columns].to_numpy(float), rtol=1e-8, atol=1e-6)
+    es = json.loads((run / "truth/entry_state.json").read_text())
+    assert es == json.loads(json.dumps(entry_state_json(sc)))
+    cfg = load_run(run)
+    assert cfg.synthetic and cfg.camera("onshore").sample_every == 50

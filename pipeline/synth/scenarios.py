@@ -263,10 +263,12 @@ def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
                 raise
             on_window = round(on_window - 0.01, 3)
     n_on = int(round(-t0_on * fps)) + 20
+    # the paper samples every 50th frame; a short window keeps at least 5 samples in the air
+    on_every = int(min(50, max(1, round(-t0_on * fps) // 5)))
     look_on = dict(LOOKS[on_look], name=on_look)
     origin_on = (float(round(w * rng.uniform(0.04, 0.12))), float(round(h * rng.uniform(0.86, 0.95))))
     cams = {"onshore": SynthCamera("onshore", w, h, mm_on, on_travel, ux_on, vy_on, origin_on, fps,
-                                   n_on, t0_on, 50, 0.4e-3, False, look_on)}
+                                   n_on, t0_on, on_every, 0.4e-3, False, look_on)}
     # under water: the body from the surface down, window starts at entry
     n_uw = int(round(uw_window * fps))
     w, h = (max(64, int(round(size_uw[0] * scale))), max(64, int(round(size_uw[1] * scale))))
