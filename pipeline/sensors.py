@@ -136,7 +136,7 @@ def _read_records(path: Path):
         return list(StreamReader(io.BytesIO(data), validate_crcs=True).records)
     except Exception as exc:  # any parse failure of a damaged file
         kind = type(exc).__name__
-        detail = str(exc).splitlines()[0] if str(exc) else kind
+        detail = (str(exc).strip().splitlines() or [kind])[0]
         if kind == "EndOfFile" or "EndOfFile" in detail:
             detail = "the file ends early"
         raise InputError(f"{path}: not a readable MCAP file, truncated or corrupt "
@@ -241,8 +241,9 @@ def read_accel_mcap(path: str | Path, topic: str = "/accel") -> AccelLog:
                     raise TypeError(f"{'.'.join(keys)} is {type(v).__name__}")
                 vals[k][i] = float(v)
         except Exception as exc:
+            detail = (str(exc).strip().splitlines() or [""])[0]
             raise InputError(f"{path}: topic {topic}: message {i} does not decode as "
-                             f"{kind} ({type(exc).__name__}: {exc})") from None
+                             f"{kind} ({type(exc).__name__}: {detail})") from None
 
     for k, v in vals.items():
         bad = ~np.isfinite(v)
