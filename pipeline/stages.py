@@ -1164,8 +1164,13 @@ def validate(run_dir, root=None, processed=None, reports=None, opts: Options | N
             what = {"video.onshore": "[camera.onshore] video",
                     "video.underwater": "[camera.underwater] video",
                     "accelerometer": "[accelerometer] mcap"}.get(label, f"[{sec}] {key}")
+            hint = ""
+            t = cfg.raw.get("truth") if cfg.synthetic else None
+            if isinstance(t, dict) and "scenario" in t and "seed" in t:
+                hint = (f"; a synthetic run: regenerate it with `waterentry synth {cfg.root.name} "
+                        f"--scenario {t['scenario']} --seed {t['seed']}`")
             raise InputError(f"stage {needed_by.get(label, 'validate')}: {p}: input file not "
-                             f"found ({what} of {cfg.path.name})")
+                             f"found ({what} of {cfg.path.name}){hint}")
     for st in build_stages(cfg, paths, opts):
         if st.name == "monte_carlo":
             es = read_json(paths.p("entry_state.json"), "entry state")

@@ -186,3 +186,16 @@ def test_failing_stage_keeps_previous_report(tmp_path, capsys):
     assert "stage compare" in err and "table1.csv" in err and "x_mm" in err
     assert {p.name: p.read_bytes() for p in rep.iterdir()} == before
     assert (root / "data" / "processed" / "mini" / "comparison.json").read_bytes() == comp_before
+
+
+def test_missing_video_of_synthetic_run_says_how_to_regenerate(tmp_path, capsys):
+    run = make_run(tmp_path)
+    text = (run / "run.toml").read_text().replace("synthetic = false", "synthetic = true")
+    text += ('\n[camera.underwater]\nvideo = "underwater.mp4"\nfps = 1000.0\nsample_every = 5\n'
+             'mm_per_px = 3.0\norigin_px = [0.0, 500.0]\ntravel = -1\nwater_line_y_mm = 1000.0\n'
+             't0_s = 0.0\n\n[truth]\nscenario = "paper"\nseed = 0\n')
+    (run / "run.toml").write_text(text)
+    assert validate(run, tmp_path / "root") == 2
+    err = capsys.readouterr().err.strip()
+    assert "stage track_underwater" in err and "underwater.mp4" in err
+    assert "waterentry synth mini --scenario paper --seed 0" in err

@@ -234,9 +234,9 @@ def render_html(ctx: dict, figs: dict) -> str:
     synthetic = ""
     if run.get("synthetic"):
         synthetic = ('<p class="note"><b>Synthetic data.</b> The footage and the accelerometer log '
-                     "of this run are a rendering (for the shipped run: of published data), not a "
-                     "recording. The comparison checks the pipeline and the model against that "
-                     "rendering.</p>")
+                     "of this run are a rendering, not a recording (see the run's description "
+                     "above for what was rendered). The comparison checks the pipeline and the "
+                     "model against that rendering.</p>")
     vtext, vclass = verdict_text(comp)
     es = ctx["entry_state"]
     ch, crow = comparison_rows(comp)
@@ -256,7 +256,10 @@ def render_html(ctx: dict, figs: dict) -> str:
                f"{_esc(mc.get('n', 0))} simulations over the entry-state covariance "
                f"(seed {_esc(mc.get('seed', '-'))}); u_num from a run at twice the time step "
                f"(Richardson, RK4); u_D from the data's scatter about a cubic fit in time. "
-               f"Last column: |E| &lt;= 2 u_val (model error within the validation noise).</p>")
+               f"Last column: |E| &lt;= 2 u_val (model error within the validation noise)."
+               + (f" {_esc(mc['n_overturned'])} of the {_esc(mc['n'])} Monte Carlo cases "
+                  f"overturned." if "n_overturned" in mc else "")
+               + "</p>")
     prov = ctx["provenance"]
     prov_rows = [[i["file"], i["sha256"], str(i["bytes"])] for i in prov["inputs"]]
     prov_html = (f"<p>waterentry {_esc(prov['package_version'])}; code version "
