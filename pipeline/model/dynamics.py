@@ -55,7 +55,8 @@ import numpy as np
 from pipeline.model._backend import NP
 from pipeline.model.geometry import Shape, uniform_mass_properties
 from pipeline.model.hydro import (AXIAL_CD0, ETA_CDC, Q_R1_0, Q_R2_0, Q_R2_1, Q_R2_2,
-                                  CoefficientTable, ImmersionTables, strip_viscous_loads)
+                                  CoefficientTable, ImmersionTables, crossflow_split,
+                                  strip_viscous_loads)
 
 G0 = 9.80665                      # standard gravity [m/s^2]: loads are reported in g
 
@@ -372,9 +373,13 @@ def derivative(t, state, p: Params, xp=NP):
     s = xp.sin(th)
     c = xp.cos(th)
     a, b, da, db = wetted_interval(state, p, xp)
+    xcg = p.x_cg
+    hv = p.hydro
+    if hv.viscous == "strip":
+        cs = crossflow_split(a, b, xcg, w, om, xp)
+        fc = p.tables.eval_rows(cs, r1_only=True) if xp is NP else None
     fa, r2a = xp.integrals_r2(p.tables, a)
     fb, r2b = xp.integrals_r2(p.tables, b)
-    xcg = p.x_cg
     # Eq. 13 about the CG: rho pi int R^2 xi^k, xi = x - x_cg (erratum 7)
     i0 = fb[Q_R2_0] - fa[Q_R2_0]
     i1 = fb[Q_R2_1] - fa[Q_R2_1]
@@ -399,10 +404,9 @@ def derivative(t, state, p: Params, xp=NP):
     fy = -net * c
     mth = -p.g * c * l26                                # nose up when the nose is wet
     # viscous loads
-    hv = p.hydro
     if hv.viscous == "strip":
         vx_, vy_, vm_ = strip_viscous_loads(p.tables, a, b, xcg, u, w, om, p.rho,
-                                            hv.eta_cdc, hv.cd0, xp, fa, fb)
+                                            hv.eta_cdc, hv.cd0, xp, fa, fb, cs, fc)
         fx = fx + vx_
         fy = fy + vy_
         mth = mth + vm_

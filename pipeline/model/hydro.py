@@ -125,6 +125,7 @@ class ImmersionTables:
         # batch path: coefficients as rows (28, n) and a uniform look-up grid
         # that maps a station to its panel without a bisection
         self._coef_flat = np.ascontiguousarray(coef.reshape(x.size - 1, 28))
+        self._coef_r1 = np.ascontiguousarray(coef[:, :, Q_R1_0:].reshape(x.size - 1, 16))
         self._r2_ends = (float(coef[0, 1, Q_R2_0]),
                          float(self.section_r2(np.array([self.length_m]))[0]))
         h_min = float(np.min(h))
@@ -137,6 +138,8 @@ class ImmersionTables:
                 self._lut = lo
                 self._lut_scale = m / self.length_m
                 self._lut_m = m
+                # start of the next panel; +inf after the last so that i stays < n
+                self._next_node = np.append(x[1:-1], np.inf)
 
     # -- vectorised ---------------------------------------------------------
     def _panel(self, x: np.ndarray) -> np.ndarray:
@@ -144,16 +147,25 @@ class ImmersionTables:
         if self._lut is None:
             return np.clip(np.searchsorted(self.nodes, x, side="right") - 1, 0, self._n - 1)
         # (a NaN station casts to a huge negative integer: clamp, the NaN propagates via t)
-        k = np.minimum(np.maximum((x * self._lut_scale).astype(np.intp), 0), self._lut_m)
+        k = np.maximum((x * self._lut_scale).astype(np.intp), 0)
         i = self._lut[k]
-        nxt = self.nodes[np.minimum(i + 1, self._n)]
-        return np.minimum(i + (x >= nxt), self._n - 1)
+        return i + (x >= self._next_node[i])
 
-    def eval_rows(self, x: np.ndarray, with_r2: bool = False):
+    def eval_rows(self, x: np.ndarray, with_r2: bool = False, r1_only: bool = False):
         """Batch form of :meth:`eval` for a 1-D array x: rows (7, N).
 
-        With ``with_r2`` also returns R(x)^2 (N,), the slope of int R^2.
+        With ``with_r2`` also returns R(x)^2 (N,), the slope of int R^2. With
+        ``r1_only`` only the rows int R x^k (Q_R1_0..Q_R1_3) are computed; the
+        others are left undefined.
         """
+        if r1_only:
+            x = np.minimum(np.maximum(x, 0.0), self.length_m)
+            i = self._panel(x)
+            t = (x - self.nodes[i])[:, None]
+            c = np.take(self._coef_r1, i, axis=0)           # (N, 16)
+            f = np.empty((7, x.size))
+            f[Q_R1_0:] = (c[:, 0:4] + t * (c[:, 4:8] + t * (c[:, 8:12] + t * c[:, 12:16]))).T
+            return f
         x = np.minimum(np.maximum(x, 0.0), self.length_m)
         lo, hi = x.min(initial=np.inf), x.max(initial=-np.inf)
         if lo >= self.length_m or hi <= 0.0:             # all at one end: no gather
@@ -167,7 +179,9 @@ class ImmersionTables:
         t = x - self.nodes[i]
         c = np.take(self._coef_flat, i, axis=0)             # (N, 28)
         tt = t[:, None]
-        f = (c[:, 0:7] + tt * (c[:, 7:14] + tt * (c[:, 14:21] + tt * c[:, 21:28]))).T
+        # contiguous rows: every later use of f[q] is a fast 1-D operation
+        f = np.ascontiguousarray((c[:, 0:7] + tt * (c[:, 7:14] + tt * (c[:, 14:21]
+                                                                      + tt * c[:, 21:28]))).T)
         if not with_r2:
             return f
         r2 = c[:, 7 + Q_R2_0] + t * (2.0 * c[:, 14 + Q_R2_0] + 3.0 * t * c[:, 21 + Q_R2_0])
@@ -446,9 +460,19 @@ class CoefficientTable:
         return cd, cl, mz * sgn
 
 
+def crossflow_split(a, b, x_cg, w, omega, xp=NP):
+    """Station [m from the tail] where the strip normal velocity s = w - omega xi
+    changes sign, clipped to the wetted interval [a, b]."""
+    r = -omega
+    big = abs(r) > 1e-12
+    r_safe = xp.where(big, r, 1.0)
+    x0 = xp.where(big, x_cg - w / r_safe, -1e300)
+    return xp.clip(x0, a, b)
+
+
 def strip_viscous_loads(tables: ImmersionTables, a, b, x_cg, u, w, omega, rho_kgm3,
                         eta_cdc: float = ETA_CDC, cd0: float = AXIAL_CD0, xp=NP,
-                        fa=None, fb=None):
+                        fa=None, fb=None, c=None, fc=None):
     """Viscous loads of the wetted interval [a, b] by strips.
 
     Allen-Perkins viscous crossflow with the local normal velocity of each
@@ -461,33 +485,34 @@ def strip_viscous_loads(tables: ImmersionTables, a, b, x_cg, u, w, omega, rho_kg
     the lateral area (Eq. 17's linear wetted-area scaling).
 
     ``xp`` is the back-end (:data:`pipeline.model._backend.NP` for arrays of
-    any shape, ``PY`` for floats); ``fa``, ``fb`` optionally pass the
-    cumulative integrals at a and b already computed by the caller.
+    any shape, ``PY`` for floats); ``fa``, ``fb`` (and ``c``, ``fc``: the zero
+    of s from :func:`crossflow_split` and the integrals there) optionally pass
+    what the caller has already computed.
 
     Returns (F_x [N], F_y [N], M [N m]) in body axes (x to the nose, y the
     upward normal); M is positive in the sense that increases theta (nose down).
     """
     r = -omega                                            # counter-clockwise rate
-    big = abs(r) > 1e-12
-    r_safe = xp.where(big, r, 1.0)
-    x0 = xp.where(big, x_cg - w / r_safe, -1e300)         # where s(xi) = 0
-    c = xp.clip(x0, a, b)
+    if c is None:
+        c = crossflow_split(a, b, x_cg, w, omega, xp)
     if fa is None:
         fa = xp.integrals(tables, a)
     if fb is None:
         fb = xp.integrals(tables, b)
     if xp is NP:
-        split = bool(np.any((c > a) & (c < b)))
-    else:
-        split = a < c < b
-    if split and xp is NP:                                # both pieces in one pass:
-        fc = xp.integrals(tables, c)                      # a leading axis of 2
+        # both pieces in one pass along a leading axis of 2 (a zero-length piece
+        # contributes nothing)
+        if fc is None:
+            fc = xp.integrals(tables, c)
+        split = True
         pieces = ((np.stack([a, c]), np.stack([c, b]), np.stack([fa, fc], axis=1),
                    np.stack([fc, fb], axis=1)),)
-    elif split:
-        fc = xp.integrals(tables, c)
+    elif a < c < b:
+        split = True
+        fc = xp.integrals(tables, c) if fc is None else fc
         pieces = ((a, c, fa, fc), (c, b, fc, fb))
     else:                                                 # s keeps its sign on [a, b]
+        split = False
         pieces = ((a, b, fa, fb),)
     fy = 0.0
     m_ccw = 0.0
