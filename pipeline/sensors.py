@@ -229,12 +229,15 @@ def read_accel_mcap(path: str | Path, topic: str = "/accel") -> AccelLog:
             return json.loads(data.decode("utf-8"))
 
     n = len(msgs)
+    unestimated = 0
     t_ns = np.empty(n, dtype=np.int64)
     vals = {k: np.empty(n, dtype=float) for k in fmap}
     for i, m in enumerate(msgs):
         t_ns[i] = m.log_time
         try:
             obj = decode(m.data)
+            if kind == "ros2" and float(obj.linear_acceleration_covariance[0]) == -1.0:
+                unestimated += 1  # sensor_msgs/Imu: covariance[0] = -1 means "no estimate"
             for k, keys in fmap.items():
                 v = _get(obj, keys)
                 if isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -245,6 +248,9 @@ def read_accel_mcap(path: str | Path, topic: str = "/accel") -> AccelLog:
             raise InputError(f"{path}: topic {topic}: message {i} does not decode as "
                              f"{kind} ({type(exc).__name__}: {detail})") from None
 
+    if unestimated:
+        raise InputError(f"{path}: topic {topic}: {unestimated} of {n} Imu messages mark "
+                         f"linear_acceleration as not estimated (covariance[0] = -1)")
     for k, v in vals.items():
         bad = ~np.isfinite(v)
         if bad.any():

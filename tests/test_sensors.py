@@ -71,7 +71,7 @@ def write_json_mcap(path, t_ns, ax, ay, az, topic="/accel", schema=JSON_SCHEMA,
         w.finish()
 
 
-def write_ros2_mcap(path, t_ns, ax, ay, az, topic="/accel"):
+def write_ros2_mcap(path, t_ns, ax, ay, az, topic="/accel", no_accel_estimate=False):
     with open(path, "wb") as f:
         w = Ros2Writer(f)
         schema = w.register_msgdef("sensor_msgs/msg/Imu", IMU_MSGDEF)
@@ -84,7 +84,8 @@ def write_ros2_mcap(path, t_ns, ax, ay, az, topic="/accel"):
                    "angular_velocity": {"x": 0.0, "y": 0.0, "z": 0.0},
                    "angular_velocity_covariance": [-1.0] + [0.0] * 8,
                    "linear_acceleration": {"x": float(x), "y": float(y), "z": float(z)},
-                   "linear_acceleration_covariance": [0.0] * 9}
+                   "linear_acceleration_covariance":
+                       [-1.0 if no_accel_estimate else 0.0] + [0.0] * 8}
             w.write_message(topic, schema, msg, log_time=t, publish_time=t)
         w.finish()
 
@@ -342,3 +343,13 @@ def test_rate_too_low_for_class(tmp_path):
     with pytest.raises(InputError, match=r"r\.mcap: sample rate 5000 Hz cannot carry CFC 600"):
         process_accel(log, 600, entry_log_time_ns=10**9)
     assert process_accel(log, 180, entry_log_time_ns=10**9).summary["cfc"] == 180
+
+
+def test_ros2_imu_without_acceleration_estimate(tmp_path):
+    # sensor_msgs/Imu: linear_acceleration_covariance[0] = -1 means the field is not estimated
+    t_ns = 10**9 + np.arange(30) * 50_000
+    p = tmp_path / "i.mcap"
+    write_ros2_mcap(p, t_ns, *np.zeros((3, 30)), no_accel_estimate=True)
+    with pytest.raises(InputError, match=r"30 of 30 Imu messages mark linear_acceleration as "
+                                         r"not estimated"):
+        read_accel_mcap(p)
