@@ -263,3 +263,26 @@ def test_pose_round_trip(theta, length, f, x, y, travel):
     assert float(s) == pytest.approx(theta, abs=1e-9)
     np.testing.assert_allclose(np.hypot(*(cg - tail)), f * length, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(np.hypot(*(head - cg)), (1 - f) * length, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["paper", "steep", "shallow"])
+def test_synthetic_run_truth_round_trip(name):
+    # oracle: the synthetic-run generator's own truth (pipeline.synth: the on-shore rows
+    # and truth/entry_state.json), independent code sharing only the conventions of
+    # docs/formats.md; exact rows must give its entry state to round-off
+    # ("steep" travels toward -x with a nose-up pitch rate).
+    from pipeline.synth.runfolder import entry_state_json
+    from pipeline.synth.scenarios import make_scenario, truth_rows
+
+    sc = make_scenario(name, 0)
+    cam = sc.camera("onshore")
+    rows = truth_rows(sc, "onshore")
+    col = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+    out = entry_state_from_track(
+        col["t_s"], col["frame"], np.c_[col["head_x_mm"], col["head_y_mm"]],
+        np.c_[col["tail_x_mm"], col["tail_y_mm"]], col["visible"] >= 0.999,
+        water_line_y_mm=cam.water_line_y_mm, travel=cam.travel, sample_every=cam.sample_every,
+        length_m=sc.length_m, cg_from_tail_m=sc.cg_from_tail_m, g_ms2=sc.g_ms2)
+    truth = entry_state_json(sc)
+    for k in STATE_KEYS:
+        assert out[k] == pytest.approx(truth[k], abs=1e-8), k
