@@ -311,7 +311,9 @@ def _caseset_from_model(res, a0, w0, names) -> CaseSet:
     y_surface = np.broadcast_to(np.asarray(res.meta["y_surface_m"], float), a0.shape)
     x = np.asarray(res.columns["x_m"], float)
     alpha = np.asarray(res.columns["alpha_deg"], float)
-    t_full = np.asarray(res.events["t_full_s"], float)
+    t_full = np.asarray(res.events["t_full_s"], float).copy()
+    if "wetted_from_m" in res.columns:
+        t_full = full_immersion_time(t, np.asarray(res.columns["wetted_from_m"], float), t_full)
     # alpha at the (interpolated) full-immersion time, linear between records:
     # continuous in the initial conditions, which the Eq. 26 searches need
     alpha_full = np.full(a0.shape, math.nan)
@@ -328,8 +330,40 @@ def _caseset_from_model(res, a0, w0, names) -> CaseSet:
                    overturn_dir_model=np.asarray(res.events["overturn_dir"], float))
 
 
+def full_immersion_time(t_s: np.ndarray, wetted_from_m: np.ndarray,
+                        t_full_s: np.ndarray) -> np.ndarray:
+    """Full-immersion time [s] located inside the step, from the wetted interval.
+
+    ``wetted_from_m`` (N, n_t) is the tail-side end of the wetted part [m from
+    the tail]; it falls almost linearly to 0 and is held at 0 once the body is
+    under water. Because it is clipped there, interpolating across the step
+    that reaches 0 puts the event on the record at the end of that step (the
+    model's ``t_full_s`` is such a record time); the objective of Eq. 26 would
+    then jump by the change of alpha over one step whenever the event moves to
+    the next step. Here the crossing is extrapolated linearly from the last two
+    records before it, clamped to that step. Cases the model reports as never
+    fully immersed (NaN) stay NaN; records must be every step.
+    """
+    t = np.asarray(t_s, float)
+    wf = np.atleast_2d(np.asarray(wetted_from_m, float))
+    out = np.asarray(t_full_s, float).copy()
+    for i in np.flatnonzero(np.isfinite(out)):
+        under = wf[i] <= 0.0
+        if not under.any():
+            continue
+        k = int(np.argmax(under))
+        if k < 2 or wf[i, k - 1] <= 0.0:
+            continue
+        rate = (wf[i, k - 2] - wf[i, k - 1]) / (t[k - 1] - t[k - 2])   # [m/s], > 0 when closing
+        if not rate > 0.0:
+            continue
+        out[i] = min(max(t[k - 1] + wf[i, k - 1] / rate, t[k - 1]), t[k])
+    return out
+
+
 #: Model columns copied into the per-case CSVs after :data:`CASE_COLUMNS`.
-EXTRA_CASE_COLUMNS = ("u_ms", "w_ms", "vx_ms", "vy_ms", "immersed_m", "axial_g", "radial_g")
+EXTRA_CASE_COLUMNS = ("u_ms", "w_ms", "vx_ms", "vy_ms", "immersed_m", "wetted_from_m",
+                      "axial_g", "radial_g")
 
 
 # ---------------------------------------------------------------------------

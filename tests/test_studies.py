@@ -199,3 +199,29 @@ def test_optimize_cli_end_to_end(tmp_path, capsys):
     for name in ("index.html", "report.pdf", "objective.png", "objective_grid.csv",
                  "summary.csv", "provenance.json", "cases/optimal_alpha0_-10deg.csv"):
         assert (out / name).exists(), name
+
+
+def test_full_immersion_time_inside_the_step():
+    # wetted_from = 0.3 - 2 t, clipped at 0: the exact crossing is t = 0.15 + 0.0037
+    t = np.arange(0.0, 0.3001, 0.01)
+    wf = np.maximum(0.3074 - 2.0 * t, 0.0)[None, :]
+    model_t = np.array([0.16])           # the record at the end of the step, as reported
+    got = studies.full_immersion_time(t, wf, model_t)
+    assert got[0] == pytest.approx(0.1537, abs=1e-12)
+    assert np.isnan(studies.full_immersion_time(t, wf, np.array([np.nan]))[0])
+
+
+def test_objective_is_continuous_across_steps():
+    # alpha0 = +10 deg, near its optimum: alpha changes by ~0.03 deg per 1e-3 s step
+    # at full immersion, so an event snapped to the records would make the objective
+    # jump by that much (measured: 0.022 deg) each time the event moves a step;
+    # located inside the step, the objective changes by ~3.4e-3 deg per 1e-3 rad/s
+    # sample, smoothly (measured variation of the increments: 6e-4 deg).
+    w = -2.4487 + np.linspace(-0.03, 0.03, 61)
+    u = np.degrees(studies.objective_batch(FAST, np.full_like(w, 10.0), w, 0.2))
+    i = int(np.argmin(u))
+    assert 10 < i < 50
+    assert np.all(np.diff(u[: i + 1]) < 0) and np.all(np.diff(u[i:]) > 0)  # unimodal scan
+    step = np.median(np.abs(np.diff(u)))
+    # increments vary smoothly: no jump of a sizeable fraction of an increment
+    assert np.max(np.abs(np.diff(np.abs(np.diff(u))))) < 0.5 * step
