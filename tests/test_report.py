@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from pipeline import compare
-from pipeline.report import writer
+from pipeline.report import figures, writer
 
 T = np.linspace(0.0, 0.15, 301)
 
@@ -90,7 +90,10 @@ def test_pdf_pages_and_metadata(written, tmp_path, monkeypatch):
     assert len(re.findall(rb"/Type /Page\b", data)) == 8
     assert b"/CreationDate" not in data
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
-    writer.write_report(_ctx(), tmp_path / "r.html", tmp_path / "r2.pdf")
+    ctx = _ctx(frames=False)
+    with figures.report_style():
+        figs = {"slope": figures.slope_figure(ctx["sim"], ctx["comparison"]["trajectory"])}
+        writer.write_pdf(tmp_path / "r2.pdf", ctx, figs)
     assert b"/CreationDate (D:20231114221320Z)" in (tmp_path / "r2.pdf").read_bytes()
 
 
@@ -101,10 +104,10 @@ def test_byte_identical_twice(written, tmp_path, monkeypatch):
     assert (tmp_path / "report.pdf").read_bytes() == (written / "r.pdf").read_bytes()
 
 
-def test_no_synthetic_note_and_no_frames(tmp_path):
-    writer.write_report(_ctx(synthetic=False, frames=False), tmp_path / "r.html",
-                        tmp_path / "r.pdf")
-    text = (tmp_path / "r.html").read_text(encoding="utf-8")
+def test_no_synthetic_note_and_no_frames():
+    ctx = _ctx(synthetic=False, frames=False)
+    with figures.report_style():
+        text = writer.render_html(ctx, {})
     assert "Synthetic data" not in text
     assert "No camera frame" in text
 

@@ -168,10 +168,16 @@ def frame_figure(images: Mapping[str, np.ndarray]):
 
 def text_page(title: str, lines: list[str], mono: bool = False):
     """A PDF page of plain text (A4 portrait-ish)."""
+    import textwrap
+
     fig = plt.figure(figsize=(8.27, 11.69))
     fig.text(0.07, 0.95, title, fontsize=14, weight="bold", va="top")
     y = 0.91
+    width = 105 if mono else 110  # characters that fit between the margins
+    wrapped = []
     for line in lines:
+        wrapped += textwrap.wrap(line, width, subsequent_indent="  ") if len(line) > width else [line]
+    for line in wrapped:
         fig.text(0.07, y, line, fontsize=7.5 if mono else 8.5, va="top",
                  family="DejaVu Sans Mono" if mono else "DejaVu Sans")
         y -= 0.016 if mono else 0.019

@@ -370,6 +370,13 @@ def _wrap(items, width=100) -> list[str]:
     return out
 
 
+def _readable(path) -> None:
+    """Temporary files are created private (0600); a report is meant to be shared."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(path, 0o666 & ~mask)
+
+
 def write_report(ctx: dict, html_path, pdf_path) -> None:
     """Write report.html and report.pdf atomically (figures drawn once)."""
     import matplotlib.pyplot as plt
@@ -383,3 +390,5 @@ def write_report(ctx: dict, html_path, pdf_path) -> None:
         finally:
             for f in figs.values():
                 plt.close(f)
+    _readable(pdf_path)
+    _readable(html_path)
