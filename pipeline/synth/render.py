@@ -94,6 +94,12 @@ class _Static:
             self.ripple = (1.0 + 0.08 * _lowfreq(rng, h, w, 10, 2, aspect=5.0)).astype(np.float32)
         self.bg = (bg * vig).astype(np.float32)
         self.vig = vig
+        if cam.underwater:
+            self.bubble_col = (lk["bubbles"] * vig).astype(np.float32)
+        tint = lk.get("tint", (1.0, 1.0, 1.0))
+        levels = np.arange(256, dtype=np.float64)
+        self.tint_lut = np.clip(np.round(levels[:, None] * np.asarray(tint)[None, :]), 0, 255
+                                ).astype(np.uint8).reshape(256, 1, 3)
         # radius lookup table for the silhouette
         self.lut_n = 16000
         self.lut_s = np.linspace(0.0, sc.length_m, self.lut_n + 1)
@@ -140,6 +146,20 @@ def _body_layer(sc: Scenario, cam: SynthCamera, st: _Static, times: np.ndarray):
     if u1 <= u0 or v1 <= v0:
         return None
     vv, uu = np.mgrid[v0:v1, u0:u1].astype(np.float32)
+    # only pixels near the axis segment at mid-exposure need the full evaluation
+    m = len(times) // 2
+    seg_u, seg_v = np.float32(hu[m] - tu[m]), np.float32(hv[m] - tv[m])
+    seg2 = float(seg_u * seg_u + seg_v * seg_v)
+    du = uu - np.float32(tu[m])
+    dv = vv - np.float32(tv[m])
+    w = np.clip((du * seg_u + dv * seg_v) / np.float32(max(seg2, 1e-9)), 0.0, 1.0)
+    dist2 = (du - w * seg_u) ** 2 + (dv - w * seg_v) ** 2
+    blur_px = max(float(np.hypot(hu - hu[m], hv - hv[m]).max()),
+                  float(np.hypot(tu - tu[m], tv - tv[m]).max()))
+    reach = rmax / px_m + blur_px + 2.0
+    sel = np.flatnonzero(dist2.ravel() <= np.float32(reach * reach))
+    uu = uu.ravel()[sel]
+    vv = vv.ravel()[sel]
     alpha = np.zeros(uu.shape, np.float32)
     shade = np.zeros(uu.shape, np.float32)
     lk = cam.look
@@ -160,9 +180,11 @@ def _body_layer(sc: Scenario, cam: SynthCamera, st: _Static, times: np.ndarray):
         lum = lk["body"] * (0.7 + 0.3 * q) + lk["highlight"] * np.exp(-((q - 0.45) / 0.3) ** 2)
         alpha += cov
         shade += cov * lum
-    alpha /= len(times)
-    shade /= len(times)
-    return v0, v1, u0, u1, alpha, shade
+    a_box = np.zeros((v1 - v0) * (u1 - u0), np.float32)
+    s_box = np.zeros((v1 - v0) * (u1 - u0), np.float32)
+    a_box[sel] = alpha / len(times)
+    s_box[sel] = shade / len(times)
+    return v0, v1, u0, u1, a_box.reshape(v1 - v0, u1 - u0), s_box.reshape(v1 - v0, u1 - u0)
 
 
 def _bubbles(sc: Scenario, cam: SynthCamera, st: _Static, t: float):
@@ -239,7 +261,7 @@ def render_frame(scenario: Scenario, camera_name: str, frame_index: int,
         bv0, bv1, bu0, bu1, dens = bub
         a = 0.85 * dens
         sub = img[bv0:bv1, bu0:bu1]
-        img[bv0:bv1, bu0:bu1] = sub * (1.0 - a) + lk["bubbles"] * st.vig[bv0:bv1, bu0:bu1] * a
+        img[bv0:bv1, bu0:bu1] = _blend(sub, st.bubble_col[bv0:bv1, bu0:bu1], a)
     layer = _body_layer(scenario, cam, st, times)
     if layer is not None:
         v0, v1, u0, u1, alpha, shade = layer
@@ -253,7 +275,7 @@ def render_frame(scenario: Scenario, camera_name: str, frame_index: int,
     if bub is not None:
         af = np.clip(dens * (1.2 * lk["bubble_front"]) * st.tex_front[bv0:bv1, bu0:bu1], 0.0, 1.0)
         sub = img[bv0:bv1, bu0:bu1]
-        img[bv0:bv1, bu0:bu1] = sub * (1.0 - af) + lk["bubbles"] * st.vig[bv0:bv1, bu0:bu1] * af
+        img[bv0:bv1, bu0:bu1] = _blend(sub, st.bubble_col[bv0:bv1, bu0:bu1], af)
     if cam.underwater:
         img = _reflect(img, cam, st)
     elif t > 0.0:
@@ -263,11 +285,15 @@ def render_frame(scenario: Scenario, camera_name: str, frame_index: int,
         rng = np.random.default_rng([scenario.seed, _CAM_ID.get(cam.name, 3), frame_index])
         sigma = cv2.sqrt(cv2.add(cv2.multiply(cv2.max(img, 0.0), 0.03), float(lk["noise"]) ** 2))
         img = cv2.add(img, cv2.multiply(sigma, rng.standard_normal(img.shape, dtype=np.float32)))
-    tb, tg, tr_ = lk.get("tint", (1.0, 1.0, 1.0))
-    # convertScaleAbs rounds and saturates to 0..255 (the image is >= 0 but for noise)
-    img = cv2.max(img, 0.0)
-    return cv2.merge([cv2.convertScaleAbs(img, alpha=tb), cv2.convertScaleAbs(img, alpha=tg),
-                      cv2.convertScaleAbs(img, alpha=tr_)])
+    # 8-bit gray (convertScaleAbs rounds and saturates; negatives clipped first), then the
+    # colour tint of the look through a 256-entry table per channel
+    gray = cv2.convertScaleAbs(cv2.max(img, 0.0))
+    return cv2.LUT(cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR), st.tint_lut)
+
+
+def _blend(dst: np.ndarray, color: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """dst (1 - alpha) + color alpha, with OpenCV arithmetic (float32)."""
+    return cv2.add(dst, cv2.multiply(cv2.subtract(color, dst), alpha))
 
 
 def _reflect(img: np.ndarray, cam: SynthCamera, st: _Static) -> np.ndarray:
@@ -284,8 +310,10 @@ def _reflect(img: np.ndarray, cam: SynthCamera, st: _Static) -> np.ndarray:
     a = st.above[:top + 1]
     img[:top + 1] = a * (r * mirror + (1 - r) * level) + (1 - a) * img[:top + 1]
     # the surface itself: a thin bright line
-    band = np.exp(-0.5 * ((np.arange(img.shape[0]) - cam.v_y0) / 1.0) ** 2)[:, None]
-    return img + 35.0 * band
+    b0, b1 = max(0, top - 4), min(img.shape[0], top + 6)
+    band = np.exp(-0.5 * ((np.arange(b0, b1, dtype=np.float32) - cam.v_y0) / 1.0) ** 2)
+    img[b0:b1] += np.float32(35.0) * band[:, None]
+    return img
 
 
 def _spray(img: np.ndarray, cam: SynthCamera, t: float, seed: int) -> np.ndarray:
