@@ -1167,7 +1167,11 @@ def validate(run_dir, root=None, processed=None, reports=None, opts: Options | N
             hint = ""
             t = cfg.raw.get("truth") if cfg.synthetic else None
             if isinstance(t, dict) and "scenario" in t and "seed" in t:
-                hint = (f"; a synthetic run: regenerate it with `waterentry synth {cfg.root.name} "
+                try:
+                    where = cfg.root.relative_to(Path.cwd().resolve()).as_posix()
+                except ValueError:
+                    where = str(cfg.root)
+                hint = (f"; a synthetic run: regenerate it with `waterentry synth {where} "
                         f"--scenario {t['scenario']} --seed {t['seed']}`")
             raise InputError(f"stage {needed_by.get(label, 'validate')}: {p}: input file not "
                              f"found ({what} of {cfg.path.name}){hint}")

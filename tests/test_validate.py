@@ -188,13 +188,14 @@ def test_failing_stage_keeps_previous_report(tmp_path, capsys):
     assert (root / "data" / "processed" / "mini" / "comparison.json").read_bytes() == comp_before
 
 
-def test_missing_video_of_synthetic_run_says_how_to_regenerate(tmp_path, capsys):
+def test_missing_video_of_synthetic_run_says_how_to_regenerate(tmp_path, capsys, monkeypatch):
     run = make_run(tmp_path)
     text = (run / "run.toml").read_text().replace("synthetic = false", "synthetic = true")
     text += ('\n[camera.underwater]\nvideo = "underwater.mp4"\nfps = 1000.0\nsample_every = 5\n'
              'mm_per_px = 3.0\norigin_px = [0.0, 500.0]\ntravel = -1\nwater_line_y_mm = 1000.0\n'
              't0_s = 0.0\n\n[truth]\nscenario = "paper"\nseed = 0\n')
     (run / "run.toml").write_text(text)
+    monkeypatch.chdir(tmp_path)
     assert validate(run, tmp_path / "root") == 2
     err = capsys.readouterr().err.strip()
     assert "stage track_underwater" in err and "underwater.mp4" in err
