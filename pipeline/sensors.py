@@ -290,7 +290,8 @@ def check_cfc(cfc: int, fs_hz: float) -> None:
                          f"{MIN_RATE_PER_CFC * cfc:.0f} Hz")
 
 
-def cfc_coefficients(cfc: int, fs_hz: float, standard: str = "SAE") -> tuple[np.ndarray, np.ndarray]:
+def cfc_coefficients(cfc: int, fs_hz: float,
+                     standard: str = "SAE") -> tuple[np.ndarray, np.ndarray]:
     """2-pole Butterworth low-pass of one CFC pass, SAE J211/1 Appendix C form.
 
     Returns (b, a) for ``y[n] = a0 x[n] + a1 x[n-1] + a2 x[n-2] + b1 y[n-1] + b2 y[n-2]``

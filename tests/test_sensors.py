@@ -182,8 +182,8 @@ def pulse_log(fs=FS, noise_g=0.25, ring_g=3.0, seed=0, t_entry=1.0):
     clean_ax = half_sine(0.0, 0.030, -10.0) + half_sine(0.0, 0.004, 3.0)   # slam spike
     clean_ay = half_sine(0.02, 0.060, -21.5)
     after = t >= 0
-    ring = np.where(after, np.exp(-np.maximum(t, 0) / 0.012) *
-                    (ring_g * np.sin(2 * np.pi * 3200 * t) + 0.6 * ring_g * np.sin(2 * np.pi * 4500 * t)), 0)
+    modes = ring_g * (np.sin(2 * np.pi * 3200 * t) + 0.6 * np.sin(2 * np.pi * 4500 * t))
+    ring = np.where(after, np.exp(-np.maximum(t, 0) / 0.012) * modes, 0.0)
     ax = clean_ax + 0.6 * ring + noise_g * rng.standard_normal(t.size)
     ay = clean_ay + ring + noise_g * rng.standard_normal(t.size)
     az = 0.3 * ring + noise_g * rng.standard_normal(t.size)
@@ -271,7 +271,8 @@ def test_missing_empty_truncated_corrupt(tmp_path):
         read_accel_mcap(tmp_path / "e.mcap")
     good = _good(tmp_path).read_bytes()
     (tmp_path / "t.mcap").write_bytes(good[: len(good) // 2])
-    with pytest.raises(InputError, match=r"t\.mcap: not a readable MCAP file, truncated or corrupt"):
+    with pytest.raises(InputError,
+                       match=r"t\.mcap: not a readable MCAP file, truncated or corrupt"):
         read_accel_mcap(tmp_path / "t.mcap")
     bad = bytearray(good)
     bad[len(bad) // 2: len(bad) // 2 + 16] = b"\xff" * 16
@@ -285,7 +286,8 @@ def test_missing_empty_truncated_corrupt(tmp_path):
 
 def test_topic_not_there_lists_topics(tmp_path):
     p = _good(tmp_path, extra_topics=("/imu/raw",))
-    with pytest.raises(InputError, match=r"topic '/acc' not in the log; topics present: /accel, /imu/raw"):
+    with pytest.raises(InputError,
+                       match=r"topic '/acc' not in the log; topics present: /accel, /imu/raw"):
         read_accel_mcap(p, "/acc")
 
 
@@ -303,7 +305,8 @@ def test_unknown_schema(tmp_path):
         cid = w.register_channel("/accel", "protobuf", sid)
         w.add_message(cid, log_time=1, data=b"", publish_time=1)
         w.finish()
-    with pytest.raises(InputError, match=r"unknown schema 'pkg.Accel' \(message encoding 'protobuf'"):
+    with pytest.raises(InputError,
+                       match=r"unknown schema 'pkg.Accel' \(message encoding 'protobuf'"):
         read_accel_mcap(tmp_path / "b.mcap")
 
 

@@ -19,7 +19,8 @@ REQUIRED = ("t_s", "frame", "head_x_mm", "head_y_mm", "tail_x_mm", "tail_y_mm", 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("track", type=Path, help="track CSV from `waterentry track` (on-shore camera)")
     p.add_argument("--run", type=Path, required=True, help="run.toml (or its folder)")
-    p.add_argument("--camera", default="onshore", help="camera section of run.toml (default: onshore)")
+    p.add_argument("--camera", default="onshore",
+                   help="camera section of run.toml (default: onshore)")
     p.add_argument("--all-frames", action="store_true",
                    help="use every ok frame instead of every `sample_every`-th (the paper's)")
     p.add_argument("--out", type=Path, required=True, help="output entry_state.json")
@@ -52,7 +53,8 @@ def read_track(path: Path):
     missing = [c for c in REQUIRED if c not in cols]
     if missing:
         px = [c for c in cols if c.endswith("_px")]
-        unit = f"; columns in pixels ({', '.join(px[:4])}) are not accepted, the track must be in mm" if px else ""
+        unit = (f"; columns in pixels ({', '.join(px[:4])}) are not accepted, the track "
+                f"must be in mm") if px else ""
         raise InputError(f"{path}: unknown track columns: missing {', '.join(missing)} "
                          f"(found {', '.join(cols[:12]) or 'none'}){unit}")
     if len(df) == 0:
