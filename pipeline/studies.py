@@ -41,8 +41,8 @@ PAPER_TABLE2 = ((-10.0, 2.3144), (-5.0, 1.0845), (0.0, -0.2468), (5.0, -1.6628),
                 (10.0, -3.1377))
 #: Default step of ``optimize`` [s] when no run folder sets one: the Eq. 26
 #: searches need ~60 simulations per entry case; at 1e-3 s the optima of
-#: Table 2 differ from their 1e-4 s values by at most 6.5e-3 rad/s, 0.3 % of
-#: the value and 1/20 of the Table 2 tolerance (measured, docs/studies.md).
+#: Table 2 differ from their 1e-4 s values by at most 1.4e-4 rad/s, about the
+#: search accuracy (measured, docs/studies.md).
 OPTIMIZE_DT_S = 1e-3
 
 #: The paper's d(omega*)/d(alpha0) [(rad/s)/deg], least squares through Table 2.
