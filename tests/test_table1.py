@@ -94,3 +94,27 @@ def test_peak_radial_specific_force(setup, ahead_m):
     i = int(np.argmin(res["radial_g"]))
     assert -27.5 < res["radial_g"][i] < -23.5
     assert 0.0555 < res.t_s[i] < 0.0645
+
+
+def test_table2_optimal_rates_worst_entry():
+    # The paper's Table 2 (optimal initial pitch rate for zero alpha at full
+    # immersion; V = 20 m/s, theta = 60 deg), mapped to the slope convention.
+    # model-notes: worst entry 0.13 rad/s with the geometric wetted length and the
+    # experiment's m, J, CG (objective |alpha| at full immersion). Measured:
+    # 0.134 rad/s at alpha = +10 deg (slope convention), the others within 0.07.
+    from scipy.optimize import minimize_scalar
+
+    from pipeline.model import table2_in_slope_convention
+    body = Body(2.0, 65.1, 1.08, 33.56)
+    worst = 0.0
+    for a, w_ref in zip(*table2_in_slope_convention()):
+        def U(om):
+            r = simulate(body, EntryState.from_degrees(20.0, 60.0, a, math.degrees(om)),
+                         t_end_s=0.13, dt_s=2e-4)
+            tf = r.events["t_full_s"]
+            return abs(r.at("alpha_deg", tf)) if math.isfinite(tf) else 1e3
+        res = minimize_scalar(U, bounds=(-math.pi / 0.2, math.pi / 0.2), method="bounded",
+                              options={"xatol": 1e-4})
+        assert res.fun < 1e-3                       # a true zero of alpha is reached
+        worst = max(worst, abs(res.x - w_ref))
+    assert worst < 0.135                            # model-notes: 0.13 rad/s
