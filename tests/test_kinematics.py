@@ -51,6 +51,7 @@ def test_single_pose_scalar_and_bad_args():
 
 
 # ----------------------------------------------------------------- Eqs. 23-25 regression
+import functools  # noqa: E402
 import math  # noqa: E402
 
 from pipeline.errors import InputError  # noqa: E402
@@ -118,7 +119,17 @@ def test_noiseless_recovers_truth(travel):
     assert out["length_fit_mm"] == pytest.approx(2000.0, abs=1e-6)
 
 
+@functools.lru_cache(maxsize=None)
+def _errors_cached(n_seeds, items):
+    return _errors_uncached(n_seeds, **dict(items))
+
+
 def _errors(n_seeds, **kw):
+    """Errors and reported std of the state over seeded tracks (cached per case)."""
+    return _errors_cached(n_seeds, tuple(sorted(kw.items())))
+
+
+def _errors_uncached(n_seeds, **kw):
     travel = kw.pop("travel", 1)
     sample_every = kw.pop("sample_every", 50)
     errs, sds = [], []
