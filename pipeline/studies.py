@@ -431,10 +431,11 @@ def case_frame(cs: CaseSet, i: int):
 
 
 def run_sweep(setup: StudySetup, kind: str, values: list[float], alpha0_deg: float = 0.0,
-              omega0_degs: float = 0.0, t_end_s: float = 0.2, progress: bool = True) -> SweepResult:
+              omega0_degs: float = 0.0, t_end_s: float = 0.2) -> SweepResult:
     """The paper's study of alpha0 (``kind="alpha"``) or omega0 (``kind="omega"``).
 
     values : alpha0 [deg] or omega0 [deg/s]; the other initial condition is fixed.
+    All cases are integrated in one call (no progress bar: a few seconds at most).
     """
     if kind not in ("alpha", "omega"):
         raise ValueError(f"unknown sweep kind {kind!r}")
@@ -518,7 +519,8 @@ def write_sweep(out_dir, res: SweepResult) -> list[Path]:
     pngs = rep.write_pngs_and_pdf(out, title, text,
                                   lambda: rep.case_figures(plot_cases, prefix))
     written += [out / f"{stem}.png" for stem, _ in pngs]
-    blocks = text + [("png", f"{prefix}: {stem}", data) for stem, data in pngs]
+    first = 16 if res.kind == "alpha" else 20
+    blocks = text + [("png", f"{prefix}: {rep.caption(stem, first)}", data) for stem, data in pngs]
     rep.write_html(out / "index.html", title, blocks)
     params = {"kind": res.kind, "values": res.values, "t_end_s": res.t_end_s,
               **res.setup.describe()}
@@ -695,11 +697,14 @@ def run_optimize(setup: StudySetup, alphas_deg: list[float], T_s: float = 0.2,
     :func:`default_workers`); the results do not depend on it.
     """
     workers = default_workers() if workers is None else workers
-    with ObjectivePool(setup, workers) as pool:
-        return _run_optimize(setup, alphas_deg, T_s, objective, tol_rads, grid, brent, pool)
+    from pipeline.progress import Progress
+
+    with ObjectivePool(setup, workers) as pool, \
+            Progress(None, "Eq. 26 search rounds", enabled=progress) as bar:
+        return _run_optimize(setup, alphas_deg, T_s, objective, tol_rads, grid, brent, pool, bar)
 
 
-def _run_optimize(setup, alphas_deg, T_s, objective, tol_rads, grid, brent, pool):
+def _run_optimize(setup, alphas_deg, T_s, objective, tol_rads, grid, brent, pool, bar):
     import pandas as pd
 
     if not alphas_deg:
@@ -711,6 +716,7 @@ def _run_optimize(setup, alphas_deg, T_s, objective, tol_rads, grid, brent, pool
     alphas = np.asarray(alphas_deg, float)
 
     def U_batch(lanes: np.ndarray, xs: np.ndarray) -> np.ndarray:
+        bar.update()
         return pool(alphas[lanes % n], xs, T_s, objective)
 
     searches = [lambda U: control.golden_section(U, a, b, tol=tol_rads)] * n
@@ -834,7 +840,8 @@ def write_optimize(out_dir, res: OptimizeResult) -> list[Path]:
     text = _optimize_blocks(res)
     pngs = rep.write_pngs_and_pdf(out, title, text, make_figures)
     written += [out / f"{stem}.png" for stem, _ in pngs]
-    blocks = text + [("png", stem, data) for stem, data in pngs]
+    blocks = text + [("png", f"Optimal initial pitch rate: {rep.caption(stem, 24)}", data)
+                     for stem, data in pngs]
     rep.write_html(out / "index.html", title, blocks)
     params = {"alphas_deg": res.alphas_deg, "T_s": res.T_s, "objective": res.objective,
               "tol_rads": res.tol_rads, "grid": int(res.grids[0].x.size) if res.grids else 0,

@@ -124,6 +124,24 @@ def objective_figure(grids: Sequence[Mapping], title: str):
     return fig
 
 
+CAPTIONS = {
+    "trajectory": "CG trajectories (horizontal travel against depth)",
+    "slope": "slope angle against time",
+    "alpha": "angle of attack against time",
+    "omega": "pitch rate against time",
+    "objective": "Eq. 26 objective on the unimodality grid (dashed: the golden-section optimum)",
+}
+
+
+def caption(stem: str, first_paper_fig: int | None = None) -> str:
+    """Caption of a study figure; ``first_paper_fig``: the paper's number of its trajectory figure."""
+    text = CAPTIONS.get(stem, stem)
+    order = ("trajectory", "slope", "alpha", "omega")
+    if first_paper_fig is not None and stem in order:
+        text += f" (as the paper's Fig. {first_paper_fig + order.index(stem)})"
+    return text[0].upper() + text[1:]
+
+
 def case_figures(cases: Sequence[Mapping], title_prefix: str) -> list[tuple[str, object]]:
     """The four figures of a study: ``[(stem, Figure), ...]``."""
     figs = [("trajectory", trajectory_figure(cases, f"{title_prefix}: CG trajectories"))]
@@ -157,7 +175,7 @@ def _fmt(v) -> str:
     if isinstance(v, (float, np.floating)):
         if not np.isfinite(v):
             return "" if np.isnan(v) else str(v)
-        return f"{v:.4g}" if abs(v) >= 1e-3 or v == 0 else f"{v:.3e}"
+        return f"{v:.6g}" if abs(v) >= 1e-3 or v == 0 else f"{v:.3e}"
     return "" if v is None else str(v)
 
 

@@ -90,8 +90,7 @@ def run(args) -> int:
         kind = "omega"
     setup = studies.setup_from_args(args)
     result = studies.run_sweep(setup, kind=kind, values=values, alpha0_deg=args.alpha0,
-                               omega0_degs=args.omega0, t_end_s=args.t_end,
-                               progress=not args.quiet)
+                               omega0_degs=args.omega0, t_end_s=args.t_end)
     studies.write_sweep(args.out, result)
     if not args.quiet:
         print(studies.sweep_text(result))
