@@ -57,6 +57,8 @@ class Accelerometer:
     topic: str
     sensor_from_tail_m: float
     cfc: int | None = None
+    entry_log_time_ns: int | None = None   # log_time of the water entry, if known
+    time_base: str = "run"                 # "run" (metadata/entry_log_time_ns) or "onset"
 
 
 @dataclass(frozen=True)
@@ -113,7 +115,8 @@ _KNOWN = {
     "water": {"density_kgm3", "g_ms2"},
     "camera": {"video", "fps", "sample_every", "mm_per_px", "origin_px", "travel",
                "water_line_y_mm", "t0_s"},
-    "accelerometer": {"mcap", "topic", "sensor_from_tail_m", "cfc"},
+    "accelerometer": {"mcap", "topic", "sensor_from_tail_m", "cfc", "entry_log_time_ns",
+                      "time_base"},
     "reference": {"table", "peak_radial_g", "peak_time_s", "entry_state", "source"},
     "simulation": {"dt_s", "t_end_s", "wetted"},
     "tolerances": None,  # free-form: name -> number
@@ -284,11 +287,21 @@ def load_run(path: str | Path) -> RunConfig:
         cfc = a.get("cfc")
         if cfc is not None and cfc not in (60, 180, 600, 1000):
             r.fail("accelerometer", f"cfc must be one of 60, 180, 600, 1000, got {cfc!r}")
+        entry_ns = a.get("entry_log_time_ns")
+        if entry_ns is not None and (isinstance(entry_ns, bool) or not isinstance(entry_ns, int)
+                                     or entry_ns < 0):
+            r.fail("accelerometer", f"entry_log_time_ns must be an integer >= 0 (ns), "
+                                    f"got {entry_ns!r}")
+        time_base = r.string(a, "accelerometer", "time_base", "run")
+        if time_base not in ("run", "onset"):
+            r.fail("accelerometer", f"time_base must be 'run' or 'onset', got {time_base!r}")
         accel = Accelerometer(
             mcap=r.file(a, "accelerometer", "mcap"),
             topic=r.string(a, "accelerometer", "topic", "/accel"),
             sensor_from_tail_m=r.number(a, "accelerometer", "sensor_from_tail_m"),
             cfc=cfc,
+            entry_log_time_ns=entry_ns,
+            time_base=time_base,
         )
         if not 0 <= accel.sensor_from_tail_m <= vehicle.length_m:
             r.fail("accelerometer", f"sensor_from_tail_m ({accel.sensor_from_tail_m:g}) must "
