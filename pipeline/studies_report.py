@@ -117,6 +117,7 @@ def objective_figure(grids: Sequence[Mapping], title: str):
             ax.plot(g["omega_rads"], g["U_deg"], ".-", color=col, lw=1.0, ms=3, label=g["label"])
             ax.axvline(g["omega_opt_rads"], color=col, lw=0.8, ls="--")
         ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_ylim(bottom=0.0)
         ax.set_xlabel("initial pitch rate ω0 [rad/s]")
         ax.set_ylabel("objective U(ω0) [deg]")
         ax.set_title(title)
