@@ -124,8 +124,8 @@ class ImmersionTables:
         self._n = x.size - 1
         # batch path: coefficients as rows (28, n) and a uniform look-up grid
         # that maps a station to its panel without a bisection
-        self._coef_flat = np.ascontiguousarray(coef.reshape(x.size - 1, 28))
-        self._coef_r1 = np.ascontiguousarray(coef[:, :, Q_R1_0:].reshape(x.size - 1, 16))
+        self._coef_rows = np.ascontiguousarray(coef.reshape(x.size - 1, 28).T)
+        self._coef_rows_r1 = np.ascontiguousarray(coef[:, :, Q_R1_0:].reshape(x.size - 1, 16).T)
         self._r2_ends = (float(coef[0, 1, Q_R2_0]),
                          float(self.section_r2(np.array([self.length_m]))[0]))
         h_min = float(np.min(h))
@@ -158,33 +158,38 @@ class ImmersionTables:
         ``r1_only`` only the rows int R x^k (Q_R1_0..Q_R1_3) are computed; the
         others are left undefined.
         """
-        if r1_only:
-            x = np.minimum(np.maximum(x, 0.0), self.length_m)
-            i = self._panel(x)
-            t = (x - self.nodes[i])[:, None]
-            c = np.take(self._coef_r1, i, axis=0)           # (N, 16)
-            f = np.empty((7, x.size))
-            f[Q_R1_0:] = (c[:, 0:4] + t * (c[:, 4:8] + t * (c[:, 8:12] + t * c[:, 12:16]))).T
-            return f
         x = np.minimum(np.maximum(x, 0.0), self.length_m)
         lo, hi = x.min(initial=np.inf), x.max(initial=-np.inf)
         if lo >= self.length_m or hi <= 0.0:             # all at one end: no gather
             end = self.total if lo >= self.length_m else np.zeros(7)
-            f = np.repeat(end[:, None], x.size, axis=1)
+            f = np.broadcast_to(end[:, None], (7, x.size))
             if not with_r2:
                 return f
             r2_end = self._r2_ends[1] if lo >= self.length_m else self._r2_ends[0]
             return f, np.full(x.size, r2_end)
         i = self._panel(x)
         t = x - self.nodes[i]
-        c = np.take(self._coef_flat, i, axis=0)             # (N, 28)
-        tt = t[:, None]
-        # contiguous rows: every later use of f[q] is a fast 1-D operation
-        f = np.ascontiguousarray((c[:, 0:7] + tt * (c[:, 7:14] + tt * (c[:, 14:21]
-                                                                      + tt * c[:, 21:28]))).T)
+        if r1_only:                                       # rows Q_R1_0..Q_R1_3 only
+            c = np.take(self._coef_rows_r1, i, axis=1)    # (16, N)
+            f = np.empty((7, x.size))
+            g = f[Q_R1_0:]
+            np.multiply(c[12:16], t, out=g)               # Horner, in place
+            g += c[8:12]
+            g *= t
+            g += c[4:8]
+            g *= t
+            g += c[0:4]
+            return f
+        c = np.take(self._coef_rows, i, axis=1)           # (28, N), contiguous rows
+        f = c[21:28] * t                                  # Horner, in place
+        f += c[14:21]
+        f *= t
+        f += c[7:14]
+        f *= t
+        f += c[0:7]
         if not with_r2:
             return f
-        r2 = c[:, 7 + Q_R2_0] + t * (2.0 * c[:, 14 + Q_R2_0] + 3.0 * t * c[:, 21 + Q_R2_0])
+        r2 = c[7 + Q_R2_0] + t * (2.0 * c[14 + Q_R2_0] + 3.0 * t * c[21 + Q_R2_0])
         return f, r2
 
     def _locate(self, x):
@@ -499,40 +504,34 @@ def strip_viscous_loads(tables: ImmersionTables, a, b, x_cg, u, w, omega, rho_kg
         fa = xp.integrals(tables, a)
     if fb is None:
         fb = xp.integrals(tables, b)
-    if xp is NP:
-        # both pieces in one pass along a leading axis of 2 (a zero-length piece
-        # contributes nothing)
+    if xp is NP or a < c < b:
         if fc is None:
             fc = xp.integrals(tables, c)
-        split = True
-        pieces = ((np.stack([a, c]), np.stack([c, b]), np.stack([fa, fc], axis=1),
-                   np.stack([fc, fb], axis=1)),)
-    elif a < c < b:
-        split = True
-        fc = xp.integrals(tables, c) if fc is None else fc
-        pieces = ((a, c, fa, fc), (c, b, fc, fb))
+        pieces = ((a, c, fa, fc), (c, b, fc, fb))       # a zero-length piece adds 0
     else:                                                 # s keeps its sign on [a, b]
-        split = False
         pieces = ((a, b, fa, fb),)
+    # with x from the tail, s = s0 + r x, s0 = w - r x_cg, so
+    # int R s^2 = s0^2 B0 + 2 s0 r B1 + r^2 B2 and
+    # int R s^2 xi = s0^2 B1 + 2 s0 r B2 + r^2 B3 - x_cg int R s^2, B_k = int R x^k
+    s0 = w - r * x_cg
+    k0 = s0 * s0
+    k1 = 2.0 * s0 * r
+    k2 = r * r
     fy = 0.0
     m_ccw = 0.0
-    xc2 = x_cg * x_cg
     for lo, hi, f_lo, f_hi in pieces:
         b0 = f_hi[Q_R1_0] - f_lo[Q_R1_0]
         b1 = f_hi[Q_R1_1] - f_lo[Q_R1_1]
         b2 = f_hi[Q_R1_2] - f_lo[Q_R1_2]
         b3 = f_hi[Q_R1_3] - f_lo[Q_R1_3]
-        r1 = b1 - x_cg * b0                              # int R xi
-        r2 = b2 - 2.0 * x_cg * b1 + xc2 * b0             # int R xi^2
-        r3 = b3 - 3.0 * x_cg * b2 + 3.0 * xc2 * b1 - xc2 * x_cg * b0
-        sig = xp.sign(w + r * (0.5 * (lo + hi) - x_cg))  # sign of s on this piece
-        i0 = w * w * b0 + 2.0 * w * r * r1 + r * r * r2  # int R s^2 dxi
-        i1 = w * w * r1 + 2.0 * w * r * r2 + r * r * r3  # int R s^2 xi dxi
-        fy = fy - rho_kgm3 * eta_cdc * sig * i0
-        m_ccw = m_ccw - rho_kgm3 * eta_cdc * sig * i1
-    if split and xp is NP:
-        fy = fy.sum(axis=0)
-        m_ccw = m_ccw.sum(axis=0)
+        sig = xp.sign(s0 + r * (0.5 * (lo + hi)))        # sign of s on this piece
+        i0 = k0 * b0 + k1 * b1 + k2 * b2                 # int R s^2 dxi
+        i1 = k0 * b1 + k1 * b2 + k2 * b3 - x_cg * i0     # int R s^2 xi dxi
+        fy = fy - sig * i0
+        m_ccw = m_ccw - sig * i1
+    kc = rho_kgm3 * eta_cdc
+    fy = kc * fy
+    m_ccw = kc * m_ccw
     frac = (fb[Q_R1_0] - fa[Q_R1_0]) / tables.lateral_integral
     rmax = tables.max_radius_m
     fx = -0.5 * rho_kgm3 * cd0 * math.pi * rmax * rmax * xp.abs(u) * u * frac
