@@ -279,7 +279,7 @@ def initial_state(body: Body, entry: EntryState) -> tuple[list[float], float]:
     return [entry.x_m, entry.y_m, th, u, w, entry.omega_rads, xa0], y_surface
 
 
-def wetted_interval(state, p: Params, xp=NP):
+def wetted_interval(state, p: Params, xp=NP, sin_th=None, cos_th=None):
     """Wetted interval [a, b] of the axis [m from the tail] and the rates of its ends.
 
     Geometric: the axis point at station x is at height
@@ -289,7 +289,8 @@ def wetted_interval(state, p: Params, xp=NP):
     dx_c/dt = (dY/dt - (x_c - x_cg) cos theta omega) / sin theta; for
     sin theta < 0 it is [0, x_c]. Axial: [L - x_a, L] with x_a from the state.
 
-    Returns (a, b, da/dt, db/dt).
+    Returns (a, b, da/dt, db/dt). ``sin_th``, ``cos_th`` optionally pass
+    sin and cos of theta already computed.
     """
     x, y, th, u, w, om, xa = state
     L = p.length_m
@@ -301,8 +302,8 @@ def wetted_interval(state, p: Params, xp=NP):
         inside = (xa > 0.0) & (xa < L) if xp is NP else (0.0 < xa < L)
         da = xp.where(inside, -_xa_rate(state, p, xp), 0.0)
         return a, L + 0.0 * a, da, 0.0 * a
-    s = xp.sin(th)
-    c = xp.cos(th)
+    s = xp.sin(th) if sin_th is None else sin_th
+    c = xp.cos(th) if cos_th is None else cos_th
     tiny = 1e-9
     s_safe = xp.where(xp.abs(s) > tiny, s, xp.where(s < 0, -tiny, tiny))
     xc = p.x_cg + (y - p.y_surface) / s_safe
@@ -372,7 +373,7 @@ def derivative(t, state, p: Params, xp=NP):
     x, y, th, u, w, om, xa = state
     s = xp.sin(th)
     c = xp.cos(th)
-    a, b, da, db = wetted_interval(state, p, xp)
+    a, b, da, db = wetted_interval(state, p, xp, s, c)
     xcg = p.x_cg
     hv = p.hydro
     if hv.viscous == "strip":
