@@ -968,6 +968,15 @@ def report_context(cfg: RunConfig, paths: Paths) -> dict:
         onshore = {"x_m": cam.travel * (tr["cg_x_mm"].to_numpy(float) - es["x_mm"]) / 1e3,
                    "y_m": (tr["cg_y_mm"].to_numpy(float) - es["y_mm"]) / 1e3}
     accel = None
+    accel_note = ("No accelerometer in this run: the simulated specific force is at the CG."
+                  if cfg.accelerometer is None else "")
+    if cfg.accelerometer is not None and paths.p("accel_summary.json").is_file():
+        sm = read_json(paths.p("accel_summary.json"), "accelerometer summary")
+        accel_note = (f"Accelerometer {sm.get('mcap', '')} ({sm.get('encoding', '')}, "
+                      f"{sm.get('message_count', '-')} messages at {sm.get('sample_rate_hz', 0):.0f} Hz), "
+                      f"station {cfg.accelerometer.sensor_from_tail_m:g} m from the tail, filtered "
+                      f"to CFC {sm.get('cfc', '-')} (SAE J211, -3 dB at {sm.get('f_3db_hz', 0):g} Hz, "
+                      f"zero phase); time base: {(sm.get('time_base') or {}).get('detail', '-')}.")
     if cfg.accelerometer is not None and paths.p("accel.csv").is_file():
         accel = read_csv(paths.p("accel.csv"), "accelerometer table", ("t_s", "axial_g", "radial_g"))
         te = float(sim["t_s"].iloc[-1])
@@ -994,7 +1003,8 @@ def report_context(cfg: RunConfig, paths: Paths) -> dict:
                         "measured": es if es.get("source") == "measured" else None,
                         "published": cfg.reference.entry_state},
         "comparison": comp, "sim": sim, "mc": mc, "track_underwater": track_uw,
-        "onshore_cg": onshore, "accel": accel, "ref_peak": ref_peak, "frames": frames,
+        "onshore_cg": onshore, "accel": accel, "accel_note": accel_note, "ref_peak": ref_peak,
+        "frames": frames,
         "assumptions": ASSUMPTIONS,
     }
 
@@ -1128,7 +1138,7 @@ def report_stage(cfg: RunConfig, paths: Paths) -> Stage:
     P = paths.p
     names = ["comparison.json", "provenance.json", "entry_state.json", "sim.csv", "mc_band.csv",
              "mc_paths.csv", "mc_summary.json", "track_onshore.csv", "track_underwater.csv",
-             "accel.csv", "frame_onshore.png", "frame_underwater.png"]
+             "accel.csv", "accel_summary.json", "frame_onshore.png", "frame_underwater.png"]
     inputs = {n: P(n) for n in names if P(n).is_file()}
     html, pdf = paths.reports / "report.html", paths.reports / "report.pdf"
 

@@ -228,8 +228,11 @@ def render_html(ctx: dict, figs: dict) -> str:
     def fig_html(name):
         if name not in figs:
             return "<p>No camera frame is available for this run (no video stage).</p>"
+        cap = CAPTIONS[name]
+        if name == "loads" and ctx.get("accel_note"):
+            cap += " " + ctx["accel_note"]
         return (f'<figure><img alt="{name}" src="data:image/png;base64,{_png_b64(figs[name])}">'
-                f"<figcaption>{_esc(CAPTIONS[name])}</figcaption></figure>")
+                f"<figcaption>{_esc(cap)}</figcaption></figure>")
 
     synthetic = ""
     if run.get("synthetic"):
@@ -327,6 +330,8 @@ def write_pdf(path, ctx: dict, figs: dict) -> None:
         summary += ["SYNTHETIC DATA: the footage and the accelerometer log are a rendering,",
                     "not a recording.", ""]
     summary += [f"Verdict: {vtext}", "", ctx["entry_state"].get("note", ""), ""]
+    if ctx.get("accel_note"):
+        summary += [ctx["accel_note"], ""]
     summary += _lines_table(["quantity", "measured ± std", "published", "z"], entry_rows(ctx))
     trows = truth_rows(comp)
     if trows:
