@@ -348,3 +348,28 @@ def test_shipped_run_truth_matches_generator():
     assert es == json.loads(json.dumps(entry_state_json(sc)))
     cfg = load_run(run)
     assert cfg.synthetic and cfg.camera("onshore").sample_every == 50
+
+
+@pytest.mark.parametrize("name,cam_name,frame", [("paper", "onshore", 120), ("steep", "onshore", 60),
+                                                 ("shallow", "underwater", 80)])
+def test_silhouette_area_and_centroid_are_exact(name, cam_name, frame):
+    # oracle: the projected area 2 * integral R ds and its centroid on the axis (Eq. 1 body);
+    # tolerance: edge pixels are sampled 4 x 4, about 1/16 px^2 per edge pixel at random
+    from scipy.integrate import quad
+
+    from pipeline.synth.render import _body_layer, _static
+
+    sc = make_scenario(name, 0)
+    cam = sc.camera(cam_name)
+    t = float(cam.frame_time(frame))
+    v0, v1, u0, u1, alpha, _ = _body_layer(sc, cam, _static(sc, cam), np.array([t]))
+    L = sc.length_m
+    area = 2 * quad(lambda x: float(sc.shape.radius(x)), 0, L, points=[0.225, 1.6268], limit=200)[0]
+    moment = 2 * quad(lambda x: x * float(sc.shape.radius(x)), 0, L, points=[0.225, 1.6268],
+                      limit=200)[0]
+    px_m = cam.mm_per_px / 1000
+    assert alpha.sum() * px_m**2 == pytest.approx(area, rel=2e-3)
+    vv, uu = np.mgrid[v0:v1, u0:u1]
+    uc, vc = (alpha * uu).sum() / alpha.sum(), (alpha * vv).sum() / alpha.sum()
+    eu, ev = cam.to_px(*sc.truth.points(np.array([t]), moment / area))
+    assert math.hypot(uc - eu[0], vc - ev[0]) < 0.05  # px

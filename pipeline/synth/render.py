@@ -8,9 +8,11 @@ frame index), so any frame can be rendered in any order and twice gives the
 same pixels.
 
 What a frame holds:
-- the exact side-view silhouette of R(x) (Eq. 1), anti-aliased by coverage
-  from a signed distance ``|n| - R(s)`` (capped by the two end faces),
-  evaluated only in the body's bounding box, with cylinder shading;
+- the exact side-view silhouette of R(x) (Eq. 1), anti-aliased by coverage:
+  a first-order signed distance ``|n| - R(s)`` (capped by the two end faces),
+  evaluated only near the body's axis, sorts pixels into inside, outside and
+  edge; edge pixels get their exact coverage from 4 x 4 sub-pixel samples of
+  the inside test ``0 <= s <= L, |n| <= R(s)``; cylinder shading;
 - motion blur: the average of ``SUB_EXPOSURES`` renderings spread over the
   exposure, centred on the frame time ``t0_s + i / fps``;
 - on shore: a sky (or brick wall) background with low-frequency structure and
@@ -33,6 +35,7 @@ import numpy as np
 from pipeline.synth.scenarios import Scenario, SynthCamera
 
 SUB_EXPOSURES = 5
+SUPERSAMPLE = 4  # edge pixels: 4 x 4 sub-pixel samples per sub-exposure
 _CAM_ID = {"onshore": 1, "underwater": 2}
 
 
@@ -174,8 +177,13 @@ def _body_layer(sc: Scenario, cam: SynthCamera, st: _Static, times: np.ndarray):
         n = (du * ny_u + dv * ny_v) * px_m        # offset from the axis [m]
         idx = np.clip(s * np.float32(st.lut_n / L) + np.float32(0.5), 0, st.lut_n).astype(np.int32)
         r = st.lut_r[idx]                         # R(s) [m], nearest of 16000 stations
-        d = np.maximum(np.maximum(np.abs(n) - r, -s), s - L)   # signed distance [m]
-        cov = np.clip(0.5 - d / px_m, 0.0, 1.0)
+        # first-order signed distance [px]: >= the true distance at the sides (by at most
+        # 1/cos of the generator's slope, 30 deg at the tip), <= it at the end faces
+        d = np.maximum(np.maximum(np.abs(n) - r, -s), s - L) / px_m
+        cov = (d < 0).astype(np.float32)
+        edge = np.flatnonzero(np.abs(d) < 1.0)    # pixels the outline may cross
+        if edge.size:
+            cov[edge] = _edge_coverage(s[edge], n[edge], ax_u, ax_v, ny_u, ny_v, px_m, L, st)
         q = np.clip(n / np.maximum(r, 1e-4), -1.0, 1.0)        # -1 lower .. +1 upper side
         lum = lk["body"] * (0.7 + 0.3 * q) + lk["highlight"] * np.exp(-((q - 0.45) / 0.3) ** 2)
         alpha += cov
@@ -185,6 +193,22 @@ def _body_layer(sc: Scenario, cam: SynthCamera, st: _Static, times: np.ndarray):
     a_box[sel] = alpha / len(times)
     s_box[sel] = shade / len(times)
     return v0, v1, u0, u1, a_box.reshape(v1 - v0, u1 - u0), s_box.reshape(v1 - v0, u1 - u0)
+
+
+def _edge_coverage(s, n, ax_u, ax_v, ny_u, ny_v, px_m, L, st) -> np.ndarray:
+    """Exact coverage of edge pixels to 1/SUPERSAMPLE^2 of a pixel: the fraction of
+    SUPERSAMPLE x SUPERSAMPLE sub-pixel centres inside the silhouette
+    (0 <= s <= L and |n| <= R(s))."""
+    o = (np.arange(SUPERSAMPLE, dtype=np.float32) + 0.5) / SUPERSAMPLE - 0.5
+    ou, ov = np.meshgrid(o, o)
+    ou, ov = ou.ravel(), ov.ravel()
+    ds = ((ou * ax_u + ov * ax_v) * px_m).astype(np.float32)
+    dn = ((ou * ny_u + ov * ny_v) * px_m).astype(np.float32)
+    ss = s[:, None] + ds[None, :]
+    nn = n[:, None] + dn[None, :]
+    idx = np.clip(ss * np.float32(st.lut_n / L) + np.float32(0.5), 0, st.lut_n).astype(np.int32)
+    inside = (ss >= 0) & (ss <= L) & (np.abs(nn) <= st.lut_r[idx])
+    return inside.mean(axis=1, dtype=np.float32)
 
 
 def _bubbles(sc: Scenario, cam: SynthCamera, st: _Static, t: float):
