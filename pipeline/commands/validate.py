@@ -75,6 +75,15 @@ def run(args) -> int:
               f"(max {r['cg_max_mm']:.1f} mm, {r['n']} samples)")
     sp = comp["simulated_peaks"]["radial"]
     print(f"  simulated radial peak {sp['value_g']:.2f} g at {sp['time_s']:.4f} s")
+    mc = comp.get("mc")
+    if mc:
+        rp = mc["peaks"]["radial"]
+        ft = mc["final_theta_deg"]
+        print(f"  Monte Carlo ({mc['n']} entry states): radial peak 95 % band "
+              f"[{rp['value_p2_5_g']:.2f}, {rp['value_p97_5_g']:.2f}] g, final slope "
+              f"[{ft['p2_5']:.2f}, {ft['p97_5']:.2f}] deg, {mc['n_overturned']} overturned")
+    else:
+        print("  Monte Carlo: off (no entry-state covariance or --mc 0)")
     for line in _verdict_lines(comp):
         print(line)
     verdict = "PASS" if res.passed else f"FAIL ({n_fail} tolerance check(s) failed)"
