@@ -186,13 +186,16 @@ def test_outputs_are_deterministic(alpha_sweep, tmp_path):
 
 def test_optimize_cli_end_to_end(tmp_path, capsys):
     out = tmp_path / "opt"
+    # the Brent cross-check on the model is test_golden_and_brent_agree_...; skipped here
     rc = cli.main(["optimize", "--speed", "20", "--slope", "60", "--alpha", "-10,10",
-                   "--grid", "9", "--out", str(out), "--quiet", "--workers", "1"])
+                   "--grid", "7", "--no-brent", "--out", str(out), "--quiet", "--workers", "2"])
     assert rc == 0
     t2 = pd.read_csv(out / "table2.csv")
     assert t2.alpha0_deg.tolist() == [-10.0, 10.0]
-    assert (t2.golden_minus_brent_rads.abs() <= 2e-4).all()
+    assert t2.omega_brent_rads.isna().all() and (t2.brent_nfev == 0).all()
     assert (t2.alpha_full_deg.abs() < 0.05).all()
+    # Table 2 target: within 0.15 rad/s of the paper mapped into the slope convention
+    assert (t2.minus_paper_rads.abs() < 0.15).all()
     # Table 2 mapped: alpha0 = -10 deg (project) is the paper's +10 deg, -3.1377 rad/s
     assert t2.paper_omega_project_rads.tolist() == pytest.approx([3.1377, -2.3144])
     assert t2.paper_alpha0_deg.tolist() == [10.0, -10.0]
