@@ -300,19 +300,28 @@ def test_cli_unknown_scenario_one_line_error(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_cli_unwritable_folder_one_line_error(tmp_path):
+def _cli_inproc(capsys, *args):
+    from pipeline.cli import main
+
+    code = main(["synth", *args])
+    return code, capsys.readouterr().err
+
+
+def test_cli_unwritable_folder_one_line_error(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    out = _cli(str(blocker / "run"), "--scenario", "steep", "--small", "--quiet")
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
+    code, err = _cli_inproc(capsys, str(blocker / "run"), "--scenario", "steep", "--small",
+                            "--quiet")
+    assert code == 2
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and "cannot write the run folder" in lines[0]
-    assert "Traceback" not in out.stderr
+    assert str(blocker / "run") in lines[0]
 
 
-def test_cli_bad_scale_one_line_error(tmp_path):
-    out = _cli(str(tmp_path / "x"), "--scale", "3", "--quiet")
-    assert out.returncode == 2 and "--scale" in out.stderr and len(out.stderr.splitlines()) == 1
+def test_cli_bad_scale_one_line_error(tmp_path, capsys):
+    code, err = _cli_inproc(capsys, str(tmp_path / "x"), "--scale", "3", "--quiet")
+    assert code == 2 and "--scale" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()
 
 
 def test_paper_run_keeps_published_reference(tmp_path):
