@@ -48,14 +48,14 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
 from pipeline import __version__
-from pipeline.config import G0, RunConfig, load_run
+from pipeline.config import RunConfig, load_run
 from pipeline.errors import InputError, WaterEntryError
-from pipeline.ioutil import sha256_file, write_csv, write_json, write_text
+from pipeline.ioutil import sha256_file, write_csv, write_json
 
 MANIFEST = "manifest.json"
 MANIFEST_VERSION = 1
