@@ -250,6 +250,12 @@ class Params:
     xi_c_full: object = 0.0
     extra: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        # per-case constants of the right-hand side, computed once
+        self.kpi = self.rho * math.pi                 # sectional added mass / R^2
+        self.mg = self.m * self.g
+        self.x_cg2 = self.x_cg * self.x_cg
+
 
 _TABLE_CACHE: dict[int, ImmersionTables] = {}
 
@@ -385,10 +391,10 @@ def derivative(t, state, p: Params, xp=NP):
     i0 = fb[Q_R2_0] - fa[Q_R2_0]
     i1 = fb[Q_R2_1] - fa[Q_R2_1]
     i2 = fb[Q_R2_2] - fa[Q_R2_2]
-    kpi = p.rho * math.pi
+    kpi = p.kpi
     l22 = kpi * i0
     l26 = kpi * (i1 - xcg * i0)
-    l66 = kpi * (i2 - 2.0 * xcg * i1 + xcg * xcg * i0)
+    l66 = kpi * (i2 - 2.0 * xcg * i1 + p.x_cg2 * i0)
     # Eq. 14 (erratum 8): sectional added mass rho pi R^2 at the moving ends
     # of the wetted interval, times xi^k, times the rates of the ends
     xia = a - xcg
@@ -400,7 +406,7 @@ def derivative(t, state, p: Params, xp=NP):
     dl66 = gb * xib * xib - ga * xia * xia
     # buoyancy (Eqs. 4-6; erratum 4: moment r x F) and gravity on body axes
     buoy = p.g * l22                                   # rho g pi int R^2
-    net = p.m * p.g - buoy
+    net = p.mg - buoy
     fx = net * s
     fy = -net * c
     mth = -p.g * c * l26                                # nose up when the nose is wet
