@@ -788,6 +788,24 @@ def truth_check(cfg: RunConfig, paths: Paths, es: dict) -> dict | None:
 
 # ---------------------------------------------------------------------- comparison
 
+PRE_ENTRY_WINDOW_S = (-0.08, -0.02)
+
+
+def accel_noise_g(t_s: np.ndarray, filtered_g: np.ndarray) -> float:
+    """Data uncertainty of a filtered channel: its standard deviation in free flight.
+
+    Before the entry the specific force is nearly constant (ballistic flight),
+    so the scatter of the filtered signal in ``PRE_ENTRY_WINDOW_S`` (clear of
+    the record's start and of the impact, which the zero-phase filter spreads
+    a few ms back in time) is its noise floor. 0 when the log holds fewer than
+    100 samples there.
+    """
+    w = (t_s >= PRE_ENTRY_WINDOW_S[0]) & (t_s <= PRE_ENTRY_WINDOW_S[1])
+    if np.count_nonzero(w) < 100:
+        return 0.0
+    return float(np.std(filtered_g[w], ddof=1))
+
+
 def do_compare(cfg: RunConfig, paths: Paths, out: Path) -> None:
     """sim vs tracks, reference table, loads and the published entry state -> comparison.json."""
     from pipeline import compare as C
@@ -856,7 +874,8 @@ def do_compare(cfg: RunConfig, paths: Paths, out: Path) -> None:
             peaks["accel"][chan] = p
             vv[f"accel.{chan}_peak_g"] = U.vv20(
                 p["sim_g"], p["data_g"], sim_peaks[chan]["u_num_g"],
-                (mpk.get(chan) or {}).get("value_std_g") or 0.0, 0.0)
+                (mpk.get(chan) or {}).get("value_std_g") or 0.0,
+                accel_noise_g(ta, acc[f"{chan}_g"].to_numpy(float)))
     if cfg.reference.peak_radial_g is not None:
         p = C.compare_peak(sim_peaks["radial"]["value_g"], sim_peaks["radial"]["time_s"],
                            cfg.reference.peak_radial_g, cfg.reference.peak_time_s)

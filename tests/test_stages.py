@@ -120,3 +120,14 @@ def test_entry_covariance_from_cov_block_and_stds():
     assert np.allclose(np.diag(stages.entry_covariance(es2)[1]), [0.01, 0.04, 1.0, 0.25])
     del es2["theta_deg_std"]
     assert stages.entry_covariance(es2) is None
+
+
+def test_accel_noise_floor_before_entry():
+    import numpy as np
+    rng = np.random.default_rng(0)
+    t = np.arange(-0.1, 0.1, 5e-5)
+    # free flight: constant 0.2 g plus white noise of 0.3 g; a -25 g pulse after entry
+    y = 0.2 + rng.normal(0, 0.3, t.size) - 25 * np.exp(-((t - 0.06) / 0.01) ** 2)
+    assert stages.accel_noise_g(t, y) == pytest.approx(0.3, rel=0.05)
+    short = t > -0.021  # no sample in the pre-entry window
+    assert stages.accel_noise_g(t[short], y[short]) == 0.0
