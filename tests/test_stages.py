@@ -131,3 +131,51 @@ def test_accel_noise_floor_before_entry():
     assert stages.accel_noise_g(t, y) == pytest.approx(0.3, rel=0.05)
     short = t > -0.021  # no sample in the pre-entry window
     assert stages.accel_noise_g(t[short], y[short]) == 0.0
+
+
+def test_compare_wires_the_underwater_track_with_its_time_shift(tmp_path):
+    """A track that IS the simulation, seen by a camera with X against the travel and a
+    clock 3 ms off (measured t_in), compares with zero error (exact oracle)."""
+    import numpy as np
+    import pandas as pd
+
+    from pipeline.config import load_run
+    from pipeline.ioutil import write_csv, write_json
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.toml").write_text(
+        '[run]\nname = "t"\n[vehicle]\nlength_m = 2.0\nmass_kg = 65.1\ncg_from_tail_m = 1.08\n'
+        'pitch_inertia_kgm2 = 33.56\n[camera.underwater]\nvideo = "uw.mp4"\nfps = 1000.0\n'
+        'sample_every = 5\nmm_per_px = 3.0\norigin_px = [0.0, 0.0]\ntravel = -1\n'
+        'water_line_y_mm = 0.0\nt0_s = 0.0\n[tolerances]\nslope_rms_deg = 0.01\n')
+    cfg = load_run(run)
+    paths = stages.Paths.for_run(run, root=tmp_path)
+    t = np.linspace(0, 0.15, 1501)
+    sim = pd.DataFrame({"t_s": t, "x_m": 20 * t - 30 * t**2, "y_m": -15 * t, "theta_deg": 60 + 300 * t,
+                        "alpha_deg": 0 * t, "omega_degs": 0 * t + 300, "u_ms": 0 * t, "w_ms": 0 * t,
+                        "immersed_m": 0 * t, "axial_g": -5 * np.sin(20 * t),
+                        "radial_g": -20 * np.sin(20 * t)})
+    write_csv(paths.p("sim.csv"), sim)
+    write_csv(paths.p("sim_2dt.csv"), sim)
+    t_in = 0.003
+    write_json(paths.p("entry_state.json"), {"source": "measured", "t_in_s": t_in, "vx_ms": 20.0,
+                                             "vy_ms": 15.0, "omega_degs": 300.0, "theta_deg": 60.0})
+    tc = np.arange(0.01, 0.12, 0.005)  # sim time of the samples
+    xs = np.interp(tc, t, sim.x_m) * 1000
+    track = pd.DataFrame({"t_s": tc + t_in, "frame": np.arange(tc.size) * 5,
+                          "head_x_mm": 0.0, "head_y_mm": 0.0, "tail_x_mm": 0.0, "tail_y_mm": 0.0,
+                          "cg_x_mm": 5000 - xs, "cg_y_mm": 800 + np.interp(tc, t, sim.y_m) * 1000,
+                          "slope_deg": np.interp(tc, t, sim.theta_deg), "ok": 1})
+    track.loc[3, "ok"] = 0
+    track.loc[3, "slope_deg"] = 0.0  # a rejected row must not count
+    write_csv(paths.p("track_underwater.csv"), track)
+    stages.do_compare(cfg, paths, paths.p("comparison.json"))
+    comp = json.loads(paths.p("comparison.json").read_text())
+    tr = comp["trajectory"]["track"]
+    assert tr["n"] == tc.size - 1 and tr["travel"] == -1 and tr["t_shift_s"] == t_in
+    assert tr["slope_rms_deg"] == pytest.approx(0.0, abs=1e-6)
+    assert tr["cg_rms_mm"] == pytest.approx(0.0, abs=1e-5)
+    assert comp["verdict"]["checks"][0]["name"] == "track.slope_rms_deg"
+    assert comp["verdict"]["passed"] is True
+    assert comp["simulated_peaks"]["radial"]["time_s"] == pytest.approx(np.pi / 40, abs=1e-4)
