@@ -57,6 +57,7 @@ def bench_batch() -> dict:
     dev = max(float(np.max(np.abs(batch.columns["theta_deg"][i] - s.columns["theta_deg"])))
               for i, s in zip(sample, singles))
     ratio = t_loop / t_batch
+    print(f"   load average {os.getloadavg()[0]:.1f} (the machine's other work slows both paths)")
     print(f"   batch: {N_CASES} cases x {T_END_S} s at dt {DT_S:g} s in {t_batch:.2f} s")
     print(f"   loop : {len(sample)} single runs in {t_loop_sample:.2f} s -> "
           f"{t_loop:.1f} s for {N_CASES}")
@@ -72,14 +73,22 @@ def bench_optimize() -> dict:
     exe = [sys.executable, "-m", "pipeline", "optimize", "--speed", "20", "--slope", "60",
            "--alpha", "-10,-5,0,5,10", "--quiet"]
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    import resource
+
     with tempfile.TemporaryDirectory() as tmp:
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run(exe + ["--out", tmp], check=True, cwd=ROOT, env=env)
         wall = time.perf_counter() - t0
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         table = (Path(tmp) / "table2.csv").read_text()
-    print(f"   make optimize equivalent: {wall:.2f} s wall (target < {OPTIMIZE_TARGET_S:g} s)")
-    return {"optimize_wall_s": wall, "optimize_target_s": OPTIMIZE_TARGET_S,
-            "optimize_met": wall < OPTIMIZE_TARGET_S, "table2_rows": table.count("\n") - 1}
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    load = os.getloadavg()[0]
+    print(f"   make optimize equivalent: {wall:.2f} s wall, {cpu:.2f} s CPU over all its "
+          f"processes, load average {load:.1f} (target < {OPTIMIZE_TARGET_S:g} s wall)")
+    return {"optimize_wall_s": wall, "optimize_cpu_s": cpu, "load_average": load,
+            "optimize_target_s": OPTIMIZE_TARGET_S, "optimize_met": wall < OPTIMIZE_TARGET_S,
+            "table2_rows": table.count("\n") - 1}
 
 
 def main() -> dict:
