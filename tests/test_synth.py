@@ -139,8 +139,10 @@ def test_onshore_truth_is_exactly_ballistic():
 def test_water_path_continuous_with_flight(name):
     sc = make_scenario(name, 0)
     s = sc.truth.state(np.array([-1e-9, 1e-9]))
+    # continuous in position, velocity, slope, pitch rate; also in acceleration (the water
+    # loads build from the free-flight value instead of jumping at the entry)
     for key, tol in (("x", 1e-7), ("y", 1e-7), ("vx", 1e-5), ("vy", 1e-5), ("theta", 1e-8),
-                     ("omega", 1e-5)):
+                     ("omega", 1e-5), ("ax", 1e-2), ("ay", 1e-2), ("omega_dot", 1e-1)):
         assert abs(s[key][1] - s[key][0]) < tol, key
     # the nose tip is on the water line at t = 0 (definition of the entry state)
     es = entry_state_json(sc)

@@ -178,7 +178,9 @@ class TableFit:
 def fit_table_path(entry: EntryState, length_m: float, cg_from_tail_m: float, g_ms2: float,
                    t_s: np.ndarray, slope_deg: np.ndarray, x_mm: np.ndarray, y_mm: np.ndarray,
                    travel: int = -1, t_end_s: float = 0.2, n_intervals: int = 20,
-                   smooth: float = 1e-9, tail_accel: float = 1e-5) -> TableFit:
+                   smooth: float = 1e-9, tail_accel: float = 1e-5,
+                   accel_continuous: bool = True,
+                   smooth_theta: float | None = 1e-10) -> TableFit:
     """Smooth under-water path through a table of slope and CG position.
 
     The table's camera frame has ``x_mm = x_off + travel * 1000 X`` and
@@ -200,24 +202,28 @@ def fit_table_path(entry: EntryState, length_m: float, cg_from_tail_m: float, g_
     past = grid > t_s.max()
     p = np.vstack([w * _basis(knots, k, grid, 3), w * _basis(knots, k, grid[past], 2)])
     lam = np.concatenate([np.full(len(grid), smooth), np.full(int(past.sum()), tail_accel)])
-    c = np.vstack([_basis(knots, k, np.array([0.0]), 0), _basis(knots, k, np.array([0.0]), 1)])
+    k_th = smooth_theta / smooth if smooth_theta is not None else 1.0
+    zero = np.array([0.0])
+    c = np.vstack([_basis(knots, k, zero, nu) for nu in range(3 if accel_continuous else 2)])
+    nc = c.shape[0]
     n = a.shape[1]
     xe, ye = _entry_xy(entry, length_m, cg_from_tail_m)
     ones = np.ones((len(t_s), 1))
 
-    def fit_with_offset(vals_m, sign, z0, v0):
+    def fit_with_offset(vals_m, sign, z0, v0, a0):
         # unknowns: spline coefficients (n) and the offset [m]; vals = off + sign * X(t)
         aa = np.hstack([sign * a, ones])
         pp = np.hstack([p, np.zeros((p.shape[0], 1))])
-        cc = np.hstack([c, np.zeros((2, 1))])
-        z = _solve_penalised(aa, vals_m, pp, lam, cc, np.array([z0, v0]))
+        cc = np.hstack([c, np.zeros((nc, 1))])
+        z = _solve_penalised(aa, vals_m, pp, lam, cc, np.array([z0, v0, a0][:nc]))
         return z[:n], z[n]
 
-    cx, offx = fit_with_offset(np.asarray(x_mm, float) / 1000.0, float(travel), xe, entry.vx_ms)
-    cy, offy = fit_with_offset(np.asarray(y_mm, float) / 1000.0, 1.0, ye, -entry.vy_ms)
+    cx, offx = fit_with_offset(np.asarray(x_mm, float) / 1000.0, float(travel), xe, entry.vx_ms, 0.0)
+    cy, offy = fit_with_offset(np.asarray(y_mm, float) / 1000.0, 1.0, ye, -entry.vy_ms, -g_ms2)
     th = np.radians(np.asarray(slope_deg, float))
-    cth = _solve_penalised(a, th, p, lam, c,
-                           np.array([math.radians(entry.theta_deg), math.radians(entry.omega_degs)]))
+    cth = _solve_penalised(a, th, p, lam * k_th, c,
+                           np.array([math.radians(entry.theta_deg), math.radians(entry.omega_degs),
+                                     0.0][:nc]))
     truth = Truth(entry, length_m, cg_from_tail_m, g_ms2,
                   BSpline(knots, cx, k, extrapolate=True),
                   BSpline(knots, cy, k, extrapolate=True),
@@ -230,31 +236,37 @@ def fit_table_path(entry: EntryState, length_m: float, cg_from_tail_m: float, g_
                     float(np.sqrt(np.mean(rs**2))), float(np.sqrt(np.mean(rx**2 + ry**2))))
 
 
-def _smooth_step(u: np.ndarray) -> np.ndarray:
-    """1 - exp(-u^2): zero value and slope at u = 0, tends to 1."""
-    return 1.0 - np.exp(-u * u)
+def _smooth_step(u: np.ndarray, p: int = 2) -> np.ndarray:
+    """1 - exp(-u^p): zero value and zero derivatives below order p at u = 0, tends to 1."""
+    return 1.0 - np.exp(-u**p)
 
 
 def decelerating_path(entry: EntryState, length_m: float, cg_from_tail_m: float, g_ms2: float,
                       tau_speed_s: float = 0.12, d_gamma_deg: float = 20.0,
                       tau_gamma_s: float = 0.05, d_theta_deg: float = 30.0,
-                      tau_theta_s: float = 0.05, t_end_s: float = 0.25) -> Truth:
+                      tau_theta_s: float = 0.05, tau_rise_s: float = 0.008,
+                      t_end_s: float = 0.25) -> Truth:
     """Plausible decelerating, pitching under-water path (kinematic, no dynamics).
 
-    Speed V(t) = V0 / (1 + t / tau_speed); path angle
-    gamma(t) = gamma0 + d_gamma (1 - exp(-(t/tau_gamma)^2)); slope
-    theta(t) = theta0 + omega0 t + d_theta (1 - exp(-(t/tau_theta)^2)). The
-    velocity (cos gamma, -sin gamma) V is interpolated by quintic splines on a
-    0.1 ms grid and integrated exactly (spline antiderivative) from the entry
-    position, so position, velocity, slope and pitch rate are continuous at t = 0.
+    Under-water targets: speed V0 / (1 + t / tau_speed), path angle
+    gamma0 + d_gamma (1 - exp(-(t/tau_gamma)^2)). The path blends from the
+    ballistic continuation (dV/dt = g sin gamma, dgamma/dt = g cos gamma / V at
+    entry) into them with the weight w = 1 - exp(-(t/tau_rise)^2), so the
+    acceleration is continuous at the entry and the water loads build over a few
+    ms. Slope theta0 + omega0 t + d_theta (1 - exp(-(t/tau_theta)^3)) keeps the
+    pitch rate and a zero pitch acceleration at entry. The velocity V (cos gamma,
+    -sin gamma) is interpolated by quintic splines on a 0.1 ms grid and
+    integrated exactly (spline antiderivative) from the entry position.
     """
     t = np.linspace(0.0, t_end_s, int(round(t_end_s / 1e-4)) + 1)
     v0 = math.hypot(entry.vx_ms, entry.vy_ms)
     g0 = math.radians(entry.gamma_deg)
-    speed = v0 / (1.0 + t / tau_speed_s)
-    gam = g0 + math.radians(d_gamma_deg) * _smooth_step(t / tau_gamma_s)
+    w = _smooth_step(t / tau_rise_s, 2)
+    speed = ((1 - w) * (v0 + g_ms2 * math.sin(g0) * t) + w * v0 / (1.0 + t / tau_speed_s))
+    gam = ((1 - w) * (g0 + g_ms2 * math.cos(g0) / v0 * t)
+           + w * (g0 + math.radians(d_gamma_deg) * _smooth_step(t / tau_gamma_s, 2)))
     th = (math.radians(entry.theta_deg) + math.radians(entry.omega_degs) * t
-          + math.radians(d_theta_deg) * _smooth_step(t / tau_theta_s))
+          + math.radians(d_theta_deg) * _smooth_step(t / tau_theta_s, 3))
     xe, ye = _entry_xy(entry, length_m, cg_from_tail_m)
     vx = make_interp_spline(t, speed * np.cos(gam), k=SPLINE_K)
     vy = make_interp_spline(t, -speed * np.sin(gam), k=SPLINE_K)

@@ -223,15 +223,15 @@ def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
             sensor = 1.3
             entry = EntryState(_jit(rng, 24.0, 0.05), _jit(rng, 16.0, 0.05), _jit(rng, 40.0, 0.2),
                                _jit(rng, 42.0, 0.04))
-            kw = dict(tau_speed_s=0.10, d_gamma_deg=25.0, tau_gamma_s=0.05, d_theta_deg=40.0,
-                      tau_theta_s=0.045)
+            kw = dict(tau_speed_s=0.10, d_gamma_deg=25.0, tau_gamma_s=0.05, d_theta_deg=32.0,
+                      tau_theta_s=0.065)
             on_look, uw_look = "overcast", "clear"
             on_window = 0.24
         elif name == "murky":
             entry = EntryState(_jit(rng, 21.7, 0.05), _jit(rng, 19.5, 0.05), _jit(rng, 25.0, 0.2),
                                _jit(rng, 60.0, 0.03))
-            kw = dict(tau_speed_s=0.13, d_gamma_deg=22.0, tau_gamma_s=0.055, d_theta_deg=30.0,
-                      tau_theta_s=0.05)
+            kw = dict(tau_speed_s=0.13, d_gamma_deg=22.0, tau_gamma_s=0.055, d_theta_deg=28.0,
+                      tau_theta_s=0.065)
             on_look, uw_look = "overcast", "murky"
         else:  # bright
             entry = EntryState(_jit(rng, 19.0, 0.05), _jit(rng, 21.0, 0.05), _jit(rng, 10.0, 0.3),
