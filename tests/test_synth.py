@@ -384,3 +384,8 @@ def test_silhouette_area_and_centroid_are_exact(name, cam_name, frame):
     uc, vc = (alpha * uu).sum() / alpha.sum(), (alpha * vv).sum() / alpha.sum()
     eu, ev = cam.to_px(*sc.truth.points(np.array([t]), moment / area))
     assert math.hypot(uc - eu[0], vc - ev[0]) < 0.05  # px
+
+
+def test_cli_negative_seed_one_line_error(tmp_path, capsys):
+    code, err = _cli_inproc(capsys, str(tmp_path / "x"), "--seed", "-1", "--quiet")
+    assert code == 2 and "--seed" in err and len(err.strip().splitlines()) == 1

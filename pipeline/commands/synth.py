@@ -44,6 +44,8 @@ def run(args) -> int:
     if args.scenario not in SCENARIOS:
         raise InputError(f"--scenario: unknown scenario '{args.scenario}'; choose one of "
                          f"{', '.join(SCENARIOS)}")
+    if not 0 <= args.seed < 2**63:
+        raise InputError(f"--seed: must be a non-negative integer, got {args.seed}")
     scale, on_s, uw_s = args.scale, args.onshore_s, args.underwater_s
     if args.small:
         scale = 0.5 if scale is None else scale
