@@ -98,6 +98,7 @@ class StudySetup:
     wetted: str = "geometric"
     source: str = "experiment vehicle (65.1 kg, CG 1.08 m from the tail, J 33.56 kg m^2, L 2 m)"
     body: object = None     # a pipeline.model.Body overriding vehicle/water (run shape tables)
+    nose_height_m: float = 0.0   # nose tip above the free surface at t = 0 [m]; < 0: under water
 
     def describe(self) -> dict:
         v = self.vehicle
@@ -276,7 +277,8 @@ def model_body(setup: StudySetup):
 
 def _call_model(model, setup: StudySetup, a0: np.ndarray, w0: np.ndarray, t_end_s: float):
     body = model_body(setup)
-    entries = [model.EntryState.from_degrees(setup.speed_ms, setup.slope_deg, float(a), float(w))
+    entries = [model.EntryState.from_degrees(setup.speed_ms, setup.slope_deg, float(a), float(w),
+                                             nose_height_m=setup.nose_height_m)
                for a, w in zip(a0, w0)]
     hydro = model.HydroModel(wetted=setup.wetted)
     try:

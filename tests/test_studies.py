@@ -129,6 +129,26 @@ def test_vertical_entry_mirror_symmetry():
     assert r.golden[1].x == pytest.approx(-r.golden[0].x, abs=control.PAPER_TOL_RADS)
 
 
+def test_mirror_symmetry_fully_immersed_without_gravity():
+    # The study with gravity off, started 3 m under water (the free surface
+    # plays no part): the reflection x -> -x maps slope 60 deg to 120 deg and
+    # (alpha0, omega0) to (-alpha0, -omega0). Oracle: exact symmetry, to round-off.
+    from pipeline import model
+
+    body = model.Body(2.0, 65.1, 1.08, 33.56, g_ms2=0.0)
+    a = studies.StudySetup(20.0, 60.0, dt_s=1e-3, body=body, nose_height_m=-3.0)
+    b = studies.StudySetup(20.0, 120.0, dt_s=1e-3, body=body, nose_height_m=-3.0)
+    ca = studies.simulate_cases(a, [10.0, 0.0, -5.0], [0.0, 30.0, -20.0], 0.15)
+    cb = studies.simulate_cases(b, [-10.0, 0.0, 5.0], [0.0, -30.0, 20.0], 0.15)
+    assert np.all(ca.extra["immersed_m"] == 2.0)      # fully immersed throughout
+    np.testing.assert_allclose(cb.x_m, -ca.x_m, atol=1e-9)
+    np.testing.assert_allclose(cb.depth_m, ca.depth_m, atol=1e-9)
+    np.testing.assert_allclose(cb.slope_deg, 180.0 - ca.slope_deg, atol=1e-9)
+    np.testing.assert_allclose(cb.alpha_deg, -ca.alpha_deg, atol=1e-9)
+    np.testing.assert_allclose(cb.omega_degs, -ca.omega_degs, atol=1e-9)
+    assert np.ptp(ca.slope_deg[0]) > 10.0                # the cases do pitch
+
+
 @pytest.fixture(scope="module")
 def alpha_sweep(tmp_path_factory):
     res = studies.run_sweep(FAST, "alpha", [0.0, 20.0, -20.0], t_end_s=0.2)
