@@ -44,22 +44,6 @@ class _Numpy:
         return tables.eval_rows(np.asarray(x, float), with_r2=True)
 
     @staticmethod
-    def integrals_many(tables, xs):
-        """[(integrals, R^2)] at several stations arrays, in ONE table evaluation
-        (the rows of each station array are views into the joint result)."""
-        n = np.shape(xs[0])[0]
-        f, r2 = tables.eval_rows(np.concatenate(xs), with_r2=True)
-        return [(f[:, k * n:(k + 1) * n], r2[k * n:(k + 1) * n]) for k in range(len(xs))]
-
-    @staticmethod
-    def slopes(tables, x):
-        return np.moveaxis(tables.slope(x), -1, 0)
-
-    @staticmethod
-    def section_r2(tables, x):
-        return tables.section_r2(x)
-
-    @staticmethod
     def lookup(table, speed, alpha):
         return table.lookup(speed, alpha)
 
@@ -98,20 +82,8 @@ class _Python:
         return tables.eval_scalar(x)
 
     @staticmethod
-    def slopes(tables, x):
-        return tables.slope_scalar(x)
-
-    @staticmethod
     def integrals_r2(tables, x):
         return tables.eval_scalar(x), tables.section_r2_scalar(x)
-
-    @staticmethod
-    def integrals_many(tables, xs):
-        return [(tables.eval_scalar(x), tables.section_r2_scalar(x)) for x in xs]
-
-    @staticmethod
-    def section_r2(tables, x):
-        return tables.section_r2_scalar(x)
 
     @staticmethod
     def lookup(table, speed, alpha):
