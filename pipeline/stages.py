@@ -11,6 +11,7 @@ track_underwater    ``[camera.underwater] video``               track_underwater
 entry_state         track_onshore.csv (or the published state)  entry_state.json
 accel               ``[accelerometer] mcap``, entry_state.json  accel.csv, accel_summary.json
 simulate            entry_state.json                            sim.csv, sim_2dt.csv
+simulate_published  [reference.entry_state] (measured runs)     sim_published.csv
 monte_carlo         entry_state.json (+ data times)             mc_band.csv, mc_paths.csv, mc_summary.json
 compare             all of the above, the reference table       comparison.json
 frames              videos, tracks                              frame_onshore.png, frame_underwater.png
@@ -586,6 +587,12 @@ def do_simulate(cfg: RunConfig, es_json: Path, out: Path, out_2dt: Path) -> None
     write_csv(out_2dt, df2)
 
 
+def do_simulate_published(cfg: RunConfig, out: Path) -> None:
+    """sim_published.csv: the same model from the run's published entry state (information)."""
+    write_csv(out, simulate_state(cfg, {"source": "published",
+                                        **published_entry_state(cfg)}).to_frame())
+
+
 # ---------------------------------------------------------------------- data series
 
 def track_shift_s(es: dict) -> float:
@@ -891,6 +898,22 @@ def do_compare(cfg: RunConfig, paths: Paths, out: Path) -> None:
     entry = None
     if es.get("source") == "measured" and cfg.reference.entry_state is not None:
         entry = C.compare_entry_state(es, cfg.reference.entry_state)
+    # information, not part of the verdict: the same model from the published entry state
+    from_published = None
+    spp = paths.p("sim_published.csv")
+    if es.get("source") == "measured" and spp.is_file():
+        sp_df = read_csv(spp, "simulation from the published entry state", SIM_COLUMNS)
+        from_published = {}
+        for name, r in traj.items():
+            q = C.compare_trajectory(sp_df["t_s"], sp_df["x_m"], sp_df["y_m"], sp_df["theta_deg"],
+                                     r["series"]["t_s"], r["series"]["dx_data_mm"],
+                                     r["series"]["dy_data_mm"], r["series"]["slope_data_deg"],
+                                     travel=1)
+            q.pop("series")
+            q["travel"] = r["travel"]  # the series are already mapped onto the travel
+            from_published[name] = q
+        v, tp = C.find_peak(sp_df["t_s"], sp_df["radial_g"], sgn)
+        from_published["radial_peak"] = {"value_g": v, "time_s": tp}
     comp = {
         "run": cfg.name,
         "synthetic": cfg.synthetic,
@@ -899,6 +922,7 @@ def do_compare(cfg: RunConfig, paths: Paths, out: Path) -> None:
         "simulated_peaks": sim_peaks,
         "peaks": peaks,
         "entry_state": entry,
+        "from_published_entry_state": from_published,
         "vv20": vv,
         "mc": None if mc is None else {
             "n": mc["n"], "seed": mc["seed"], "n_overturned": mc["n_overturned"],
@@ -968,6 +992,9 @@ def report_context(cfg: RunConfig, paths: Paths) -> dict:
     prov = read_json(paths.p("provenance.json"), "provenance")
     es = read_json(paths.p("entry_state.json"), "entry state")
     sim = read_csv(paths.p("sim.csv"), "simulation", SIM_COLUMNS)
+    sim_pub = None
+    if es.get("source") == "measured" and paths.p("sim_published.csv").is_file():
+        sim_pub = read_csv(paths.p("sim_published.csv"), "simulation", SIM_COLUMNS)
     mc = None
     if paths.p("mc_band.csv").is_file() and paths.p("mc_summary.json").is_file():
         b = read_csv(paths.p("mc_band.csv"), "Monte Carlo band")
@@ -1021,7 +1048,8 @@ def report_context(cfg: RunConfig, paths: Paths) -> dict:
         "entry_state": {"note": note,
                         "measured": es if es.get("source") == "measured" else None,
                         "published": cfg.reference.entry_state},
-        "comparison": comp, "sim": sim, "mc": mc, "track_underwater": track_uw,
+        "comparison": comp, "sim": sim, "sim_published": sim_pub, "mc": mc,
+        "track_underwater": track_uw,
         "onshore_cg": onshore, "accel": accel, "accel_note": accel_note, "ref_peak": ref_peak,
         "frames": frames,
         "assumptions": ASSUMPTIONS,
@@ -1114,6 +1142,12 @@ def build_stages(cfg: RunConfig, paths: Paths, opts: Options) -> list[Stage]:
         "simulate", sim_inputs, model_cfg, ["pipeline.model", "pipeline.stages"],
         {"sim": P("sim.csv"), "sim_2dt": P("sim_2dt.csv")},
         lambda: do_simulate(cfg, P("entry_state.json"), P("sim.csv"), P("sim_2dt.csv"))))
+    if "onshore" in cfg.cameras and cfg.reference.entry_state is not None:
+        stages.append(Stage(
+            "simulate_published", {k: v for k, v in sim_inputs.items() if k != "entry_state"},
+            {**model_cfg, "published": cfg.reference.entry_state},
+            ["pipeline.model", "pipeline.stages"], {"sim": P("sim_published.csv")},
+            lambda: do_simulate_published(cfg, P("sim_published.csv"))))
     data_inputs = {}
     if cfg.reference.table is not None:
         data_inputs["reference"] = cfg.reference.table
@@ -1129,6 +1163,8 @@ def build_stages(cfg: RunConfig, paths: Paths, opts: Options) -> list[Stage]:
     if cfg.accelerometer is not None:
         cmp_inputs["accel"] = P("accel.csv")
     cmp_inputs["mc_summary"] = P("mc_summary.json")
+    if "onshore" in cfg.cameras and cfg.reference.entry_state is not None:
+        cmp_inputs["sim_published"] = P("sim_published.csv")
     cmp_inputs.update(truth_files(cfg))
     for name in ("onshore", "underwater"):
         if name in cfg.cameras:
@@ -1157,7 +1193,8 @@ def report_stage(cfg: RunConfig, paths: Paths) -> Stage:
     P = paths.p
     names = ["comparison.json", "provenance.json", "entry_state.json", "sim.csv", "mc_band.csv",
              "mc_paths.csv", "mc_summary.json", "track_onshore.csv", "track_underwater.csv",
-             "accel.csv", "accel_summary.json", "frame_onshore.png", "frame_underwater.png"]
+             "accel.csv", "accel_summary.json", "frame_onshore.png", "frame_underwater.png",
+             "sim_published.csv"]
     inputs = {n: P(n) for n in names if P(n).is_file()}
     html, pdf = paths.reports / "report.html", paths.reports / "report.pdf"
 

@@ -58,7 +58,7 @@ def _band(ax, t, lo, hi, label="simulation 95 % band (Monte Carlo)"):
 
 
 def trajectory_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None,
-                      onshore: Mapping | None = None):
+                      onshore: Mapping | None = None, sim_published=None):
     """CG path in the simulation's frame (x along the travel, y up) [m], like Fig. 13.
 
     The measured series (displacements from their first sample) are placed on
@@ -74,6 +74,9 @@ def trajectory_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None,
             ax.plot(px[i], py[i], color=COLORS["band"], lw=0.5, alpha=0.35,
                     label="Monte Carlo paths (entry-state uncertainty)" if i == 0 else None)
     ax.plot(sim["x_m"], sim["y_m"], color=COLORS["sim"], lw=1.8, label="simulation")
+    if sim_published is not None:
+        ax.plot(sim_published["x_m"], sim_published["y_m"], color=COLORS["sim"], lw=1.0, ls="--",
+                label="simulation from the published entry state")
     if onshore is not None:
         ax.plot(onshore["x_m"], onshore["y_m"], ".", color=COLORS["onshore"], ms=4,
                 label="on-shore camera track (CG)")
@@ -106,12 +109,16 @@ def trajectory_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None,
     return fig
 
 
-def slope_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None, track=None):
+def slope_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None, track=None,
+                 sim_published=None):
     """Slope angle against time [deg], like Fig. 14."""
     fig, ax = plt.subplots()
     if mc is not None:
         _band(ax, mc["t_s"], mc["theta_deg_lo"], mc["theta_deg_hi"])
     ax.plot(sim["t_s"], sim["theta_deg"], color=COLORS["sim"], lw=1.8, label="simulation")
+    if sim_published is not None:
+        ax.plot(sim_published["t_s"], sim_published["theta_deg"], color=COLORS["sim"], lw=1.0,
+                ls="--", label="simulation from the published entry state")
     if track is not None and len(track):
         ax.plot(track["t_s"], track["slope_deg"], ".", color=COLORS["track"], ms=3, alpha=0.6,
                 label="underwater camera (all samples)")

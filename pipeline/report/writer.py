@@ -71,8 +71,10 @@ def build_figures(ctx: dict) -> dict:
     comp = ctx["comparison"]
     traj = comp.get("trajectory") or {}
     figs = {
-        "trajectory": F.trajectory_figure(ctx["sim"], traj, ctx.get("mc"), ctx.get("onshore_cg")),
-        "slope": F.slope_figure(ctx["sim"], traj, ctx.get("mc"), ctx.get("track_underwater")),
+        "trajectory": F.trajectory_figure(ctx["sim"], traj, ctx.get("mc"), ctx.get("onshore_cg"),
+                                          ctx.get("sim_published")),
+        "slope": F.slope_figure(ctx["sim"], traj, ctx.get("mc"), ctx.get("track_underwater"),
+                                ctx.get("sim_published")),
         "loads": F.loads_figure(ctx["sim"], ctx.get("mc"), ctx.get("accel"), ctx.get("ref_peak")),
     }
     if ctx.get("frames"):
@@ -137,13 +139,19 @@ def entry_rows(ctx: dict) -> list[list[str]]:
 
 
 def comparison_rows(comp: dict) -> tuple[list[str], list[list[str]]]:
-    traj = comp.get("trajectory") or {}
-    srcs = list(traj)
-    header = ["metric"] + [F.SOURCE_LABEL.get(s, s) for s in srcs]
+    """Trajectory metrics per data source; then, for information, the same from a
+    simulation started at the published entry state."""
+    traj = dict(comp.get("trajectory") or {})
+    header = ["metric"] + [F.SOURCE_LABEL.get(s, s) for s in traj]
+    pub = comp.get("from_published_entry_state") or {}
+    for s in list(traj):
+        if s in pub:
+            traj[f"{s}:published"] = pub[s]
+            header.append(f"{F.SOURCE_LABEL.get(s, s)} (from the published entry state)")
     rows = []
     for key, label, unit in METRIC_ROWS:
         rows.append([f"{label}" + (f" [{unit}]" if unit else "")]
-                    + [fmt(traj[s].get(key), 4 if key == "t_first_s" else 2) for s in srcs])
+                    + [fmt(traj[s].get(key), 4 if key == "t_first_s" else 2) for s in traj])
     return header, rows
 
 
