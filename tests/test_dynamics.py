@@ -188,3 +188,37 @@ def test_entry_state_and_hydro_reject_bad_values():
         HydroModel(wetted="paper")
     with pytest.raises(ValueError, match="viscous"):
         HydroModel(viscous="cfd")
+
+
+def test_table_mode_equals_strip_mode_at_full_immersion_without_rotation():
+    # consistency oracle: the default table IS the strip model at full immersion and
+    # zero pitch rate, so the two viscous options must give the same loads there
+    # (between grid angles the table interpolates: compare on a grid angle)
+    from pipeline.model.dynamics import table_viscous_loads
+    from pipeline.model.hydro import strip_viscous_loads
+    body = Body(**PAPER)
+    for alpha in (10.0, 30.0, -50.0):
+        e = EntryState.from_degrees(10.0, 60.0, alpha, 0.0, nose_height_m=-10.0)
+        p, st = make_params(body, e, HydroModel(viscous="table"), PY)
+        fa, fb = p.tables.eval_scalar(0.0), p.tables.eval_scalar(2.0)
+        tab = table_viscous_loads(p, fa, fb, st[3], st[4], PY)
+        strip = strip_viscous_loads(p.tables, 0.0, 2.0, 1.08, st[3], st[4], 0.0, 1000.0, xp=PY)
+        assert tab == pytest.approx(strip, rel=1e-9, abs=1e-9)
+
+
+def test_table_loads_continuous_at_full_immersion():
+    # erratum 11: Eqs. 17-18 jump when the tail goes under; the centroid-shift form
+    # reaches the full-immersion moment continuously
+    from pipeline.model.dynamics import table_viscous_loads
+    body = Body(**PAPER)
+    e = EntryState.from_degrees(10.0, 60.0, 20.0, 0.0, nose_height_m=-10.0)
+    p, st = make_params(body, e, HydroModel(viscous="table"), PY)
+    fb = p.tables.eval_scalar(2.0)
+    full = table_viscous_loads(p, p.tables.eval_scalar(0.0), fb, st[3], st[4], PY)
+    near = table_viscous_loads(p, p.tables.eval_scalar(1e-6), fb, st[3], st[4], PY)
+    assert near == pytest.approx(full, rel=1e-5)
+    # and half immersed the moment is not the full one scaled (the lever moves)
+    half = table_viscous_loads(p, p.tables.eval_scalar(1.0), fb, st[3], st[4], PY)
+    frac = (fb[3] - p.tables.eval_scalar(1.0)[3]) / fb[3]
+    assert half[1] == pytest.approx(frac * full[1], rel=1e-9)
+    assert abs(half[2] - frac * full[2]) > 0.05 * abs(full[2])
