@@ -214,7 +214,7 @@ def simulate(body: Body, entry: EntryState, t_end_s: float = 0.15, dt_s: float =
             st = [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
                   for a, b, c, d, e in zip(st, k1, k2, k3, k4)]
             t = (step + 1) * h
-            if not all(math.isfinite(v) for v in st):
+            if not math.isfinite(sum(st)):                # NaN or inf in any component
                 _fail(t, None, st, "non-finite state")
             k1, aux = f(t, st, p, PY)
         except (ZeroDivisionError, FloatingPointError, ValueError, OverflowError) as exc:
