@@ -35,11 +35,21 @@ def median_background(frames: list[np.ndarray], max_frames: int = 31) -> np.ndar
                     .astype(int))
     stack = np.stack([frames[i] for i in idx]).reshape(len(idx), -1)
     n = stack.shape[0]
-    stack.sort(axis=0)
-    q = np.array([0.1, 0.25, 0.5, 0.75, 0.9]) * (n - 1)
-    cand = np.stack([stack[int(round(x))] for x in q]).astype(np.float32)
-    del stack
     h, w = frames[0].shape[:2]
+    # only pixels that change need sorting: elsewhere every quantile is the mean
+    lo = stack.min(axis=0)
+    hi = stack.max(axis=0)
+    rng_ = hi.astype(np.int16) - lo
+    # the range of pure noise over n frames is a few sigma; "changing" is well above it
+    moving = np.flatnonzero(rng_ > 1.5 * float(np.median(rng_[::97])) + 2.0)
+    mean = stack.mean(axis=0, dtype=np.float32)
+    cand = np.repeat(mean[None], 5, axis=0)
+    if moving.size:
+        sub = np.sort(stack[:, moving], axis=0)
+        q = np.array([0.1, 0.25, 0.5, 0.75, 0.9]) * (n - 1)
+        for j, x in enumerate(q):
+            cand[j, moving] = sub[int(round(x))]
+    del stack
     cand = cand.reshape(5, h, w)
     spread = cand[4] - cand[0]
     # noise: the quantile spread of never-covered pixels is about 2.6 sigma
@@ -66,7 +76,7 @@ def median_background(frames: list[np.ndarray], max_frames: int = 31) -> np.ndar
     return np.where(agree > 0, cand[2], out).astype(np.float32)
 
 
-def sparse_grid(shape: tuple[int, int], n: int = 4096) -> tuple[np.ndarray, np.ndarray]:
+def sparse_grid(shape: tuple[int, int], n: int = 2048) -> tuple[np.ndarray, np.ndarray]:
     """Row and column indices of about ``n`` pixels on a regular grid."""
     h, w = shape[:2]
     step = max(1, int(np.sqrt(h * w / n)))

@@ -92,6 +92,18 @@ class BodyModel:
     def dwidth(self, u: np.ndarray) -> np.ndarray:
         return np.interp(u, self._u, self._dw, left=0.0, right=0.0)
 
+    def width_and_slope(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """width(u) [px] and its derivative d width / du, linear in the table."""
+        x = (u - self._u0) / self.step_px
+        i = np.clip(x.astype(np.intp), 0, self._w.size - 2)
+        f = np.clip(x - i, 0.0, 1.0)
+        out = (x < 0) | (x > self._w.size - 1)
+        w = self._w[i] + f * (self._w[i + 1] - self._w[i])
+        dw = self._dw[i] + f * (self._dw[i + 1] - self._dw[i])
+        w[out] = 0.0
+        dw[out] = 0.0
+        return w, dw
+
 
 @dataclass
 class Detection:
@@ -191,7 +203,22 @@ def find_candidates(d: np.ndarray, origin: tuple[int, int], sigma: float, body: 
     return cands[:max_candidates]
 
 
-def sample_strip(src: np.ndarray, origin: tuple[int, int], center: np.ndarray,
+@dataclass
+class FramePair:
+    """A frame and its background, resampled separately (no full foreground image).
+
+    ``frame`` uint8 grey; ``background`` float32 with NaN where the body cannot
+    be seen; the strip is ``frame - gain * background``. Bilinear values of
+    the uint8 frame are rounded to integers by OpenCV, an error below 0.5 grey
+    level, far below the sensor noise.
+    """
+
+    frame: np.ndarray
+    background: np.ndarray
+    gain: float
+
+
+def sample_strip(src, origin: tuple[int, int], center: np.ndarray,
                  direction: np.ndarray, s_range: tuple[float, float],
                  t_half: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Resample ``src`` (float32, NaN = unusable) on an axis-aligned grid.
@@ -214,12 +241,21 @@ def sample_strip(src: np.ndarray, origin: tuple[int, int], center: np.ndarray,
     # note: normal n = (-ev, eu); point = c + s e + t n
     m[0, 2] = cu + s0 * eu + t0 * (-ev)
     m[1, 2] = cv_ + s0 * ev + t0 * eu
-    S = cv2.warpAffine(src, m, (ns, nt), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                       borderMode=cv2.BORDER_CONSTANT, borderValue=float("nan"))
+    flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+    if isinstance(src, FramePair):
+        F = cv2.warpAffine(src.frame, m, (ns, nt), flags=flags, borderMode=cv2.BORDER_REPLICATE)
+        B = cv2.warpAffine(src.background, m, (ns, nt), flags=flags,
+                           borderMode=cv2.BORDER_CONSTANT, borderValue=float("nan"))
+        S = F.astype(np.float32)
+        S -= np.float32(src.gain) * B
+    else:
+        S = cv2.warpAffine(src, m, (ns, nt), flags=flags, borderMode=cv2.BORDER_CONSTANT,
+                           borderValue=float("nan"))
     return S, s0 + np.arange(ns), t0 + np.arange(nt)
 
 
-def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: float):
+def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: float,
+             r_exp: np.ndarray | None = None):
     """Width w(s) [px], centroid t_c(s) [px] and validity per strip column.
 
     Coverage is ``pol * d / C`` clipped to [0, 1]: opposite-polarity clutter
@@ -231,7 +267,13 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
     """
     inb = np.abs(t) <= band
     B = S[inb]
-    valid = np.all(np.isfinite(B), axis=0)
+    fin = np.isfinite(B)
+    if r_exp is None:
+        valid = np.all(fin, axis=0)
+    else:
+        # a column counts where the rows the body can cover there are usable
+        need = np.abs(t[inb])[:, None] <= (r_exp[None, :] + 3.0)
+        valid = np.all(fin | ~need, axis=0)
     c = np.where(np.isfinite(B), B, 0.0) / contrast
     c = np.where(c > BRIGHT_CLUTTER, 0.0, np.clip(c, 0.0, 1.0))
     # zero-mean noise on the background would bias a clipped sum: count only
@@ -297,7 +339,7 @@ class ProfileFit:
 
 def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray,
                 reverse: bool, fix_scale: bool, init: tuple[float, float, float] | None = None,
-                ) -> ProfileFit | None:
+                max_iter: int = 10) -> ProfileFit | None:
     """Fit ``w(s)`` by ``amp * scale * width((s - s_tail) / scale)`` (head toward +s).
 
     With ``reverse`` the head points toward -s (the profile is mirrored and
@@ -315,7 +357,8 @@ def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray
     L = body.length_px
     if init is not None:
         st0 = -init[0] if reverse else init[0]
-        return _gauss_newton(body, sv, wv, np.array([st0, init[1], init[2]]), fix_scale, reverse)
+        return _gauss_newton(body, sv, wv, np.array([st0, init[1], init[2]]), fix_scale, reverse,
+                             max_iter)
     # start: best integer shift of the template (scale 1, amplitude 1)
     tmpl_u = np.arange(0.0, np.ceil(L) + 1.0)
     tmpl = body.width(tmpl_u)
@@ -331,7 +374,7 @@ def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray
 
 
 def _gauss_newton(body: BodyModel, sv: np.ndarray, wv: np.ndarray, p: np.ndarray,
-                  fix_scale: bool, reverse: bool) -> ProfileFit:
+                  fix_scale: bool, reverse: bool, max_iter: int = 10) -> ProfileFit:
     """Huber-weighted Gauss-Newton on (s_tail, scale, amp) from the start ``p``."""
     L = body.length_px
     wts = np.ones_like(wv)
@@ -339,25 +382,22 @@ def _gauss_newton(body: BodyModel, sv: np.ndarray, wv: np.ndarray, p: np.ndarray
     near0 = (sv > p[0] - 0.2 * L) & (sv < p[0] + 1.2 * L)
     if near0.sum() >= 10:
         sv, wv, wts = sv[near0], wv[near0], wts[near0]
-    for it in range(10):
+    mad = None
+    for it in range(max_iter):
         u = (sv - p[0]) / p[1]
-        W = body.width(u)
-        dW = body.dwidth(u)
-        m = p[2] * p[1] * W
-        r = wv - m
-        if it >= 2:
-            mad = 1.4826 * np.median(np.abs(r)) + 1e-3
-            wts = np.minimum(1.0, 2.0 * mad / np.maximum(np.abs(r), 1e-12))
-        J = np.empty((sv.size, 3))
-        J[:, 0] = -p[2] * dW
-        J[:, 1] = p[2] * (W - u * dW)
-        J[:, 2] = p[1] * W
-        if fix_scale:
-            J[:, 1] = 0.0
-        A = (J * wts[:, None]).T @ J + 1e-9 * np.eye(3)
+        W, dW = body.width_and_slope(u)
+        r = wv - p[2] * p[1] * W
+        if it >= 1:
+            if mad is None or it == 3:
+                mad = 1.4826 * float(np.median(np.abs(r))) + 1e-3
+            wts = np.minimum(1.0, (2.0 * mad) / np.maximum(np.abs(r), 1e-12))
+        J = np.stack([-p[2] * dW, p[2] * (W - u * dW) if not fix_scale else 0.0 * W,
+                      p[1] * W])
+        Jw = J * wts
+        A = Jw @ J.T + 1e-9 * np.eye(3)
         if fix_scale:
             A[1, 1] = 1.0
-        g = (J * wts[:, None]).T @ r
+        g = Jw @ r
         try:
             dp = np.linalg.solve(A, g)
         except np.linalg.LinAlgError:
@@ -399,19 +439,18 @@ def _inside(ctx: FrameContext, pts: np.ndarray, margin: float = 1.0) -> np.ndarr
 
 
 def visible_fraction(ctx: FrameContext, tail: np.ndarray, head: np.ndarray) -> float:
-    """Fraction of the body length whose whole cross-section lies in usable view."""
-    body = ctx.body
-    x = np.linspace(0.0, 1.0, 101)
-    axis = head - tail
-    L = np.hypot(*axis)
-    if L <= 0:
-        return 0.0
-    e = axis / L
-    n = np.array([-e[1], e[0]])
-    r = body.width(x * body.length_px) / 2.0 + 1.0
-    c = tail[None, :] + x[:, None] * axis[None, :]
-    ok = _inside(ctx, c + r[:, None] * n) & _inside(ctx, c - r[:, None] * n)
-    return float(ok.mean())
+    """Fraction of the body length whose axis lies in usable view (``visible`` of
+    ``docs/formats.md``: in the picture and on the camera's side of the surface)."""
+    x = np.linspace(0.0, 1.0, 201)
+    c = tail[None, :] + x[:, None] * (head - tail)[None, :]
+    return float(_inside(ctx, c, margin=0.0).mean())
+
+
+def _expected_radius(body: BodyModel, s: np.ndarray, s_tail: float, scale: float,
+                     reverse: bool) -> np.ndarray:
+    """Half-width [px] of the fitted silhouette at strip stations ``s``."""
+    u = (s - s_tail) * (-1.0 if reverse else 1.0) / scale
+    return 0.5 * scale * body.width(u)
 
 
 def _move_axis(c: np.ndarray, e: np.ndarray, a: float, b: float):
@@ -455,6 +494,41 @@ def _edge_midpoints(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float 
     return mid, strength
 
 
+def _measure_fast(ctx: FrameContext, src, origin, sigma, c, e, polarity, C, s_half, band,
+                  t_half) -> Detection:
+    """One strip, one fit: the tracking path when the axis is predicted to a pixel.
+
+    The strip is sampled once around the predicted axis; the width profile is
+    fitted (head toward +s, as predicted); the edge midpoints give the centre
+    line ``t = a + b s`` of the strip, and the two ends are put on it (the
+    along-axis stations are unaffected to first order by the small rotation).
+    """
+    body = ctx.body
+    L = body.length_px
+    S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
+    if polarity < 0:
+        S = -S
+    r_pred = _expected_radius(body, s, -0.5 * L, 1.0, False)
+    w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_pred)
+    fit = fit_profile(body, s, w, valid, False, False, init=(-0.5 * L, 1.0, 1.0), max_iter=4)
+    if fit is None:
+        return Detection(reason="not_found")
+    r_exp = _expected_radius(body, s, fit.s_tail, fit.scale, False)
+    step = 2 if s.size > 200 else 1
+    mid, strength = _edge_midpoints(S[:, ::step], t, r_exp[::step])
+    sel = valid[::step] & (r_exp[::step] > 3.0) & (strength > 0)
+    if sel.sum() < 5:
+        return Detection(reason="not_found")
+    a, b = _line_fit(s[::step][sel], mid[sel], strength[sel])
+    n = np.array([-e[1], e[0]])
+    s_t = fit.s_tail
+    s_h = fit.s_tail + fit.scale * L
+    tail = c + s_t * e + (a + b * s_t) * n
+    head = c + s_h * e + (a + b * s_h) * n
+    return _finish(ctx, body, fit, tail, head, s, valid, s_t, s_h, polarity, C, np.inf, True,
+                   w, False)
+
+
 def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: float,
             center: np.ndarray, direction: np.ndarray, polarity: int,
             contrast: float | None, head_prior: np.ndarray | None,
@@ -480,13 +554,18 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
     inits = {False: (-0.5 * L, 1.0, 1.0), True: (0.5 * L, 1.0, 1.0)} if fast else None
     if fast and (C is None or not np.isfinite(C)):
         return Detection(reason="no_contrast")
+    if fast:
+        # the prediction is good to a pixel or two: a tighter strip
+        return _measure_fast(ctx, src, origin, sigma, c, e, polarity, C,
+                             0.5 * L + 0.6 * body.r_max_px + 8.0, band,
+                             1.3 * body.r_max_px + 5.0)
     # pass 1: intensity centroids put the axis within a fraction of a pixel
     for it in range(1 if fast else 2):
         S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
         S = polarity * S
         if C is None or not np.isfinite(C) or it == 0:
             Cn = _contrast(S, t, body.r_max_px)
-            if np.isfinite(Cn) and Cn > 3.0 * sigma:
+            if np.isfinite(Cn) and Cn > 5.0 * sigma:
                 C = Cn
             elif C is None or not np.isfinite(C):
                 return Detection(reason="no_contrast")
@@ -502,24 +581,26 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
     # pass 2: the shading of a round body biases intensity centroids toward
     # its darker (or brighter) side; the midpoints of its two edges do not
     # depend on the shading. Edges are searched near the fitted silhouette.
+    gn_iter = 6 if fast else 10
+    rv0 = False
     for it in range(1 if fast else 2):
         S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
         S = polarity * S
         w, tc, valid = _profile(S, t, C, band, sigma)
         if fast:
-            fits = [(fit_profile(body, s, w, valid, False, False, init=inits[False]), False)]
+            fits = [(fit_profile(body, s, w, valid, False, False, init=inits[False],
+                                 max_iter=gn_iter), False)]
         else:
             fwd = fit_profile(body, s, w, valid, reverse=False, fix_scale=False)
             rev = fit_profile(body, s, w, valid, reverse=True, fix_scale=False)
-            fits = [(f, rv) for f, rv in ((fwd, False), (rev, True)) if f is not None]
+            fits = [(fwd, False), (rev, True)]
         fits = [fr for fr in fits if fr[0] is not None]
         if not fits:
             return Detection(reason="not_found")
         f0, rv0 = min(fits, key=lambda o: o[0].cost)
         inits = {rv0: (f0.s_tail, f0.scale, f0.amp),
                  not rv0: (f0.s_tail + (-1 if rv0 else 1) * f0.scale * L, f0.scale, f0.amp)}
-        u = (s - f0.s_tail) * (-1.0 if rv0 else 1.0) / f0.scale
-        r_exp = 0.5 * f0.scale * body.width(u)
+        r_exp = _expected_radius(body, s, f0.s_tail, f0.scale, rv0)
         mid, strength = _edge_midpoints(S, t, r_exp)
         sel = valid & (r_exp > 3.0) & (strength > 0)
         if sel.sum() < 5:
@@ -530,22 +611,20 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
             break
     S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
     S = polarity * S
-    w, tc, valid = _profile(S, t, C, band, sigma)
+    st0, sc0, _ = inits[rv0]
+    r_exp = _expected_radius(body, s, st0, sc0, rv0)
+    w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_exp)
     # the axis moved by a fraction of a pixel: the fits restart from the last ones
-    fwd = fit_profile(body, s, w, valid, reverse=False, fix_scale=False, init=inits[False])
-    rev = fit_profile(body, s, w, valid, reverse=True, fix_scale=False, init=inits[True])
-    fits = [f for f in (fwd, rev) if f is not None]
-    if not fits:
+    fwd = fit_profile(body, s, w, valid, reverse=False, fix_scale=False, init=inits[False],
+                      max_iter=gn_iter)
+    rev = None if fast else fit_profile(body, s, w, valid, reverse=True, fix_scale=False,
+                                        init=inits[True], max_iter=gn_iter)
+    if fwd is None and rev is None:
         return Detection(reason="not_found")
 
     def ends(fit: ProfileFit, reverse: bool):
         sh = fit.s_tail - fit.scale * L if reverse else fit.s_tail + fit.scale * L
         return c + fit.s_tail * e, c + sh * e
-
-    def col_valid(s0: float) -> bool:
-        j = int(round(s0 - s[0]))
-        lo, hi = max(j - 3, 0), min(j + 4, len(s))
-        return hi > lo and bool(valid[lo:hi].all())
 
     # orientation: profile first, continuity in time when the profile is unsure
     opts = []
@@ -555,29 +634,51 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
     opts.sort(key=lambda o: o[0].cost)
     margin = (opts[1][0].cost / max(opts[0][0].cost, 1e-9)) if len(opts) == 2 else np.inf
     best, rv = opts[0]
+    by_continuity = fast
     if head_prior is not None and len(opts) == 2 and margin < 1.5:
+        by_continuity = True
         d_best = np.hypot(*(ends(best, rv)[1] - head_prior))
         d_other = np.hypot(*(ends(*opts[1])[1] - head_prior))
         if d_other < d_best:
             best, rv = opts[1]
             margin = 1.0 / margin
     tail, head = ends(best, rv)
-    tail_seen = col_valid(best.s_tail)
-    head_seen = col_valid(best.s_tail - best.scale * L if rv else best.s_tail + best.scale * L)
+    s_t = best.s_tail
+    s_h = best.s_tail - best.scale * L if rv else best.s_tail + best.scale * L
+    return _finish(ctx, body, best, tail, head, s, valid, s_t, s_h, polarity, C, margin,
+                   by_continuity, w, rv, refit=lambda: fit_profile(body, s, w, valid, reverse=rv,
+                                                                fix_scale=True),
+                   ends=lambda f: ends(f, rv))
+
+
+def _finish(ctx: FrameContext, body: BodyModel, best: ProfileFit, tail, head, s, valid, s_t,
+            s_h, polarity, C, margin, by_continuity, w, rv, refit=None, ends=None) -> Detection:
+    """Visibility, flags and the partly-visible refit shared by both paths."""
+    L = body.length_px
+
+    def col_valid(s0: float) -> bool:
+        j = int(round(s0 - s[0]))
+        lo, hi = max(j - 3, 0), min(j + 4, len(s))
+        return hi > lo and bool(valid[lo:hi].all())
+
+    tail_seen = col_valid(s_t)
+    head_seen = col_valid(s_h)
     vis = visible_fraction(ctx, tail, head)
     det = Detection(contrast=float(polarity * C), orientation_margin=float(margin))
     if vis < 0.999 or not (tail_seen and head_seen):
-        # one end out of view: refit with the known length, measure the visible end
         if not (tail_seen or head_seen):
             det.visible = vis
             det.reason = "no_end_visible"
             return det
-        fixed = fit_profile(body, s, w, valid, reverse=rv, fix_scale=True)
+        if refit is None:
+            det.reason = "partly_visible_fast"   # the caller retries the full path
+            return det
+        fixed = refit()
         if fixed is None:
             det.reason = "not_found"
             return det
         best = fixed
-        tail, head = ends(best, rv)
+        tail, head = ends(best)
         vis = visible_fraction(ctx, tail, head)
         det.reason = "partly_visible"
     det.tail_px = tail
@@ -591,7 +692,7 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
         det.reason = "poor_fit"
     elif abs(best.scale - 1.0) > 0.05:
         det.reason = "length_mismatch"
-    elif margin < 1.05:
+    elif margin < 1.05 and not by_continuity:
         det.reason = "orientation_unsure"
     else:
         det.ok = True

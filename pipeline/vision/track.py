@@ -6,6 +6,7 @@ See :mod:`pipeline.vision` for the API and the output columns.
 from __future__ import annotations
 
 import math
+import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +18,8 @@ from pipeline.errors import InputError
 from pipeline.kinematics import cg_and_slope
 from pipeline.model.geometry import Shape
 from pipeline.vision.background import gain_and_noise, median_background, sparse_grid
-from pipeline.vision.detect import BodyModel, Detection, FrameContext, find_candidates, measure
+from pipeline.vision.detect import (BodyModel, Detection, FrameContext, FramePair,
+                                    find_candidates, measure)
 from pipeline.vision.video import FrameReader, fps_disagreement, probe
 
 COLUMNS = ["t_s", "frame", "head_x_mm", "head_y_mm", "tail_x_mm", "tail_y_mm",
@@ -88,13 +90,14 @@ class _Tracker:
         body = self.ctx.body
         pred = self.predict(k)
         tried = []
-        if pred is not None and self.polarity is not None and self.contrast is not None:
+        near = self.last is not None and k - self.last[-1][0] <= 2
+        if pred is not None and near and self.polarity is not None and self.contrast is not None:
             h, t = pred
-            pad = 2.0 * body.r_max_px + 0.1 * body.length_px + 12.0
+            pad = 1.7 * body.r_max_px + 0.05 * body.length_px + 12.0
             roi = (min(h[0], t[0]) - pad, min(h[1], t[1]) - pad,
                    max(h[0], t[0]) + pad, max(h[1], t[1]) + pad)
-            d, origin, sigma = fg(roi)
-            det = measure(self.ctx, d, origin, sigma, (h + t) / 2.0, h - t, self.polarity,
+            pair, sigma = fg("pair")
+            det = measure(self.ctx, pair, (0, 0), sigma, (h + t) / 2.0, h - t, self.polarity,
                           self.contrast, h, fast=True)
             tried.append(det)
             if det.head_px is not None and self._plausible(det, pred):
@@ -138,12 +141,22 @@ class _Foreground:
         self.bg = background
         self.grid = sparse_grid(background.shape)
         self.rows = rows
+        h = background.shape[0]
+        self.bg_nan = background.copy()
+        lo = int(np.ceil(rows[0]))
+        hi = int(np.floor(rows[1])) + 1
+        if lo > 0:
+            self.bg_nan[:min(lo, h)] = np.nan
+        if hi < h:
+            self.bg_nan[max(hi, 0):] = np.nan
 
     def bind(self, frame: np.ndarray):
         gain, sigma = gain_and_noise(frame, self.bg, self.grid)
         h, w = frame.shape
 
         def fg(roi):
+            if isinstance(roi, str):  # "pair": frame and background, resampled separately
+                return FramePair(frame, self.bg_nan, gain), sigma
             if roi is None:
                 u0, v0, u1, v1 = 0, 0, w, h
             else:
@@ -230,6 +243,7 @@ def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
             return (single_pass and k % every == 0) or k % pool_stride == 0
 
         reader = FrameReader(video_path, want_first)
+        t_start = time.perf_counter()
         for k, img in reader:
             if k % pool_stride == 0:
                 pool.append(img)
@@ -243,8 +257,10 @@ def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
                  f"tracking those")
             notes.append(m)
             warnings.warn(m, stacklevel=2)
+        t_decoded = time.perf_counter()
         bg = median_background(pool, BACKGROUND_POOL)
         del pool
+        t_bg = time.perf_counter()
 
         def frames():
             if single_pass:
@@ -258,11 +274,15 @@ def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
                 if overlay is not None else None)
         df = track_frames(frames(), bg, camera, vehicle, medium=medium, sink=over,
                           progress=bar)
-    if not np.isfinite(df["head_x_mm"].to_numpy(float)).any():
+        t_end = time.perf_counter()
+    found = (df["ok"] == 1) | (df["reason"] == "partly_visible")
+    if not found.any():
         raise InputError(f"{video_path}: no body found in any of the {len(df)} sampled frames")
     df.attrs.update(frames_decoded=int(n_dec), frames_in_header=int(n_hdr),
                     fps_file=float(info.fps), every=every, medium=medium,
-                    warnings=notes)
+                    warnings=notes,
+                    timing_s=dict(decode=t_decoded - t_start, background=t_bg - t_decoded,
+                                  measure=t_end - t_bg))
     return df
 
 

@@ -1,0 +1,109 @@
+"""Tracking speed: every frame of a 1000-frame 1024 x 1024 video vs bare decoding.
+
+The video (mp4v, 1000 fps) shows the paper's body flying across a textured
+background with sensor noise; it is written once to a temporary folder. Both
+rates are measured in the same run on the same file: bare decoding is a loop
+of ``cv2.VideoCapture.read()``; tracking is ``track_video(..., every=1)``.
+Target: tracking rate >= 0.5 x the bare decode rate.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+N_FRAMES = 1000
+SIZE = 1024
+MPP = 4.0
+
+
+def _write_video(path: Path) -> None:
+    import cv2
+
+    from pipeline.model.geometry import Shape
+
+    rng = np.random.default_rng(0)
+    v, u = np.mgrid[0:SIZE, 0:SIZE].astype(np.float32)
+    bg = 150 + 30 * np.sin(u / 97.0) * np.cos(v / 131.0) + 20 * v / SIZE
+    noise = [rng.normal(0, 2.5, (SIZE, SIZE)).astype(np.float32) for _ in range(7)]
+    shape = Shape.paper(2.0)
+    lut_s = np.linspace(-0.01, 2.01, 4097)
+    lut_r = shape.radius(lut_s).astype(np.float32)
+    L = 2000.0 / MPP
+    # body sprite: coverage on a 2x supersampled axis-aligned grid, rotated per frame
+    half = int(L / 2 + 20)
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 1000.0, (SIZE, SIZE))
+    for k in range(N_FRAMES):
+        t = k / N_FRAMES
+        cu, cv_ = 250 + 500 * t, 250 + 300 * t + 200 * t * t
+        ang = np.radians(30 + 40 * t)
+        e = np.array([np.cos(ang), np.sin(ang)])
+        u0, u1 = int(cu - half), int(cu + half)
+        v0, v1 = int(cv_ - half), int(cv_ + half)
+        uu, vv = u[v0:v1, u0:u1] - cu, v[v0:v1, u0:u1] - cv_
+        s = (uu * e[0] + vv * e[1]) * MPP / 1000 + 1.0
+        n = (-uu * e[1] + vv * e[0]) * MPP / 1000
+        r = np.interp(s, lut_s, lut_r).astype(np.float32)
+        d = np.maximum(np.maximum(np.abs(n) - r, -s), s - 2.0) * 1000 / MPP
+        cov = np.clip(0.5 - d, 0, 1)
+        img = bg.copy()
+        img[v0:v1, u0:u1] = img[v0:v1, u0:u1] * (1 - cov) + 50 * cov
+        img += noise[k % 7]
+        g = np.clip(img, 0, 255).astype(np.uint8)
+        w.write(cv2.cvtColor(g, cv2.COLOR_GRAY2BGR))
+    w.release()
+
+
+def main() -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.mp4"
+        t0 = time.perf_counter()
+        _write_video(path)
+        print(f"   wrote {N_FRAMES} frames {SIZE}x{SIZE} in {time.perf_counter() - t0:.1f} s")
+        return _measure(path)
+
+
+def _measure(path: Path) -> dict:
+    import cv2
+
+    from pipeline.config import Camera, Vehicle
+    from pipeline.vision import track_video
+
+    cap = cv2.VideoCapture(str(path))
+    t0 = time.perf_counter()
+    n = 0
+    while True:
+        ok, _ = cap.read()
+        if not ok:
+            break
+        n += 1
+    t_dec = time.perf_counter() - t0
+    cap.release()
+    cam = Camera("onshore", path, 1000.0, 50, MPP, (0.0, float(SIZE)), 1, -1e5, 0.0)
+    veh = Vehicle(2.0, 65.1, 1.08, 33.56)
+    t0 = time.perf_counter()
+    df = track_video(path, cam, veh, every=1, quiet=True)
+    t_trk = time.perf_counter() - t0
+    dec_rate = n / t_dec
+    trk_rate = len(df) / t_trk
+    ratio = trk_rate / dec_rate
+    print(f"   bare decode: {dec_rate:.0f} frames/s ({n} frames)")
+    print(f"   tracking   : {trk_rate:.0f} frames/s ({len(df)} frames, ok {df['ok'].mean():.3f})")
+    print(f"   ratio      : {ratio:.2f} (target >= 0.5) {'PASS' if ratio >= 0.5 else 'FAIL'}")
+    tm = df.attrs.get("timing_s", {})
+    print("   tracking time split [s]: " + ", ".join(f"{k} {v:.2f}" for k, v in tm.items()))
+    return {"decode_fps": dec_rate, "track_fps": trk_rate, "ratio": ratio,
+            "ok_fraction": float(df["ok"].mean()), "target_ratio": 0.5,
+            "timing_s": tm}
+
+
+if __name__ == "__main__":
+    import sys
+
+    if len(sys.argv) > 1:  # an existing video: measure only
+        _measure(Path(sys.argv[1]))
+    else:
+        main()
