@@ -62,6 +62,7 @@ def test_run_folder_is_complete_and_loads(small_run):
     assert cfg.synthetic
     assert set(cfg.cameras) == {"onshore", "underwater"}
     assert cfg.accelerometer.topic == "/accel"
+    assert cfg.accelerometer.entry_log_time_ns == ENTRY_LOG_TIME_NS
     assert cfg.reference.entry_state["theta_deg"] == pytest.approx(
         json.loads((out / "truth/entry_state.json").read_text())["theta_deg"], abs=1e-12)
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.ioutil import write_csv, write_json, write_text
-from pipeline.synth.accel import true_peaks, write_accel
+from pipeline.synth.accel import ENTRY_LOG_TIME_NS, true_peaks, write_accel
 from pipeline.synth.render import render_frame
 from pipeline.synth.scenarios import TABLE1_CSV, PAPER_ALPHA_DEG, Scenario, truth_rows
 
@@ -110,7 +110,8 @@ def run_toml(sc: Scenario, peaks: dict, accel_format: str) -> str:
             travel=int(c.travel), water_line_y_mm=round(float(c.water_line_y_mm), 6),
             t0_s=float(c.t0_s)))
     out += _section("accelerometer", dict(mcap="accel.mcap", topic="/accel",
-                                          sensor_from_tail_m=sc.sensor_from_tail_m))
+                                          sensor_from_tail_m=sc.sensor_from_tail_m,
+                                          entry_log_time_ns=ENTRY_LOG_TIME_NS))
     out += _section("simulation", SIMULATION)
     if sc.published:
         ref = dict(PAPER_REFERENCE)
