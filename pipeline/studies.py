@@ -268,11 +268,21 @@ def model_body(setup: StudySetup):
     if setup.body is not None:
         return setup.body
     v, w = setup.vehicle, setup.water
-    try:
-        return Body(v.length_m, v.mass_kg, v.cg_from_tail_m, v.pitch_inertia_kgm2, None,
-                    w.density_kgm3, w.g_ms2)
-    except ValueError as exc:
-        raise InputError(f"vehicle: {exc}") from None
+    key = (v, w)
+    body = _BODIES.get(key)
+    if body is None:
+        try:
+            body = Body(v.length_m, v.mass_kg, v.cg_from_tail_m, v.pitch_inertia_kgm2, None,
+                        w.density_kgm3, w.g_ms2)
+        except ValueError as exc:
+            raise InputError(f"vehicle: {exc}") from None
+        _BODIES[key] = body
+    return body
+
+
+# One Body per vehicle and water: the model tabulates the immersion integrals of
+# a shape once per Shape object, which costs more than a whole short run.
+_BODIES: dict = {}
 
 
 def _call_model(model, setup: StudySetup, a0: np.ndarray, w0: np.ndarray, t_end_s: float):
