@@ -390,3 +390,20 @@ def test_silhouette_area_and_centroid_are_exact(name, cam_name, frame):
 def test_cli_negative_seed_one_line_error(tmp_path, capsys):
     code, err = _cli_inproc(capsys, str(tmp_path / "x"), "--seed", "-1", "--quiet")
     assert code == 2 and "--seed" in err and len(err.strip().splitlines()) == 1
+
+
+def test_cfc60_of_the_log_recovers_the_clean_signal():
+    # issue 3: the ringing and noise are what a CFC filter removes; oracle: the same
+    # CFC 60 filter (pipeline.sensors) applied to the clean truth; tolerance 0.2 g,
+    # under 1 % of the -23 g radial peak, against ringing of several g before filtering
+    from pipeline.sensors import cfc_filter
+
+    sc = make_scenario("paper", 0)
+    sig = accel_signal(sc)
+    inner = (sig.t_s > -0.09) & (sig.t_s < 0.19)  # away from the record's ends
+    for j in (0, 1):
+        raw = np.abs(sig.meas_ms2[:, j] - sig.clean_ms2[:, j])[inner].max() / 9.80665
+        fm = cfc_filter(sig.meas_ms2[:, j], sc.accel_rate_hz, 60)
+        fc = cfc_filter(sig.clean_ms2[:, j], sc.accel_rate_hz, 60)
+        assert raw > 2.0
+        assert np.abs(fm - fc)[inner].max() / 9.80665 < 0.2
