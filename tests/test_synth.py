@@ -407,3 +407,27 @@ def test_cfc60_of_the_log_recovers_the_clean_signal():
         fc = cfc_filter(sig.clean_ms2[:, j], sc.accel_rate_hz, 60)
         assert raw > 2.0
         assert np.abs(fm - fc)[inner].max() / 9.80665 < 0.2
+
+
+def test_failure_midway_leaves_no_partial_run(tmp_path, monkeypatch):
+    import pipeline.synth.runfolder as rf
+
+    real = rf.render_frame
+
+    def failing(sc, cam, i):
+        if cam == "underwater" and i == 3:
+            raise RuntimeError("injected failure")
+        return real(sc, cam, i)
+
+    monkeypatch.setattr(rf, "render_frame", failing)
+    out = tmp_path / "new"
+    with pytest.raises(RuntimeError):
+        rf.write_run(out, make_scenario("steep", 0, scale=0.25, onshore_s=0.03, underwater_s=0.02))
+    assert not out.exists()
+    existing = tmp_path / "old"
+    existing.mkdir()
+    (existing / "keep.txt").write_text("x")
+    with pytest.raises(RuntimeError):
+        rf.write_run(existing, make_scenario("steep", 0, scale=0.25, onshore_s=0.03,
+                                             underwater_s=0.02))
+    assert sorted(p.name for p in existing.iterdir()) == ["keep.txt"]

@@ -177,6 +177,7 @@ def write_run(out_dir, sc: Scenario, accel_format: str = "json", quiet: bool = T
     from pipeline.progress import Progress
 
     out_dir = Path(out_dir)
+    created = not out_dir.exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         tmp_root = Path(tempfile.mkdtemp(prefix=".synth-", dir=out_dir))
@@ -216,4 +217,7 @@ def write_run(out_dir, sc: Scenario, accel_format: str = "json", quiet: bool = T
         raise InputError(f"{out_dir}: cannot write the run folder ({exc.strerror or exc})") from None
     finally:
         shutil.rmtree(tmp_root, ignore_errors=True)
+        if created and not written:  # nothing moved in: leave no empty folder behind
+            with contextlib.suppress(OSError):
+                out_dir.rmdir()
     return written
