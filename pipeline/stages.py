@@ -671,6 +671,7 @@ def do_monte_carlo(cfg: RunConfig, es_json: Path, paths: Paths, n: int, seed: in
     if mc is None:
         raise InputError(f"{es_json}: the entry state has no covariance and no *_std keys")
     mean, cov = mc
+    data = data_sources(cfg, es, paths)  # read the data first: a bad file fails before any write
     samples = sample_entry_states(mean, cov, n, seed=seed)
     res = simulate_states(cfg, samples, record_every=MC_RECORD_EVERY)
     t = np.asarray(res.t_s, float)
@@ -679,17 +680,15 @@ def do_monte_carlo(cfg: RunConfig, es_json: Path, paths: Paths, n: int, seed: in
     for c, v in cols.items():
         b = band(v)
         table[f"{c}_lo"], table[f"{c}_hi"], table[f"{c}_std"] = b["lo"], b["hi"], b["std"]
-    write_csv(paths.p("mc_band.csv"), pd.DataFrame(table))
     k = min(MC_PATHS, n)
     step = 4
     pth = pd.DataFrame({
         "sample": np.repeat(np.arange(k), t[::step].size),
         "t_s": np.tile(t[::step], k),
         "x_m": cols["x_m"][:k, ::step].ravel(), "y_m": cols["y_m"][:k, ::step].ravel()})
-    write_csv(paths.p("mc_paths.csv"), pth)
 
     sources = {}
-    for name, src in data_sources(cfg, es, paths).items():
+    for name, src in data.items():
         td = _data_times(src, t[0], t[-1])
         if td.size < 2:
             continue
@@ -718,6 +717,8 @@ def do_monte_carlo(cfg: RunConfig, es_json: Path, paths: Paths, n: int, seed: in
                             "p97_5": np.percentile(cols["theta_deg"][:, -1], 97.5)},
         "sources": sources, "peaks": peaks,
     }
+    write_csv(paths.p("mc_band.csv"), pd.DataFrame(table))
+    write_csv(paths.p("mc_paths.csv"), pth)
     write_json(paths.p("mc_summary.json"), clean_json(summary))
 
 
