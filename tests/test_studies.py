@@ -248,3 +248,17 @@ def test_objective_is_continuous_across_steps():
     step = np.median(np.abs(np.diff(u)))
     # increments vary smoothly: no jump of a sizeable fraction of an increment
     assert np.max(np.abs(np.diff(np.abs(np.diff(u))))) < 0.5 * step
+
+
+def test_optimize_warns_when_the_grid_is_not_unimodal(monkeypatch):
+    # A stand-in objective with two minima (|omega| = 8 rad/s) must raise the warning;
+    # the re-simulation at the optimum still uses the model.
+    def bimodal(setup, a0, w0, T_s, objective="immersion"):
+        return np.abs(np.abs(np.atleast_1d(w0)) - 8.0)
+
+    monkeypatch.setattr(studies, "objective_batch", bimodal)
+    with pytest.warns(UserWarning, match="2 local minima"):
+        r = studies.run_optimize(FAST, [0.0], grid=21, brent=False, workers=1, progress=False)
+    assert r.table2.grid_unimodal.tolist() == [False]
+    assert r.warnings and "local minima" in r.warnings[0]
+    assert abs(abs(r.golden[0].x) - 8.0) <= control.PAPER_TOL_RADS
