@@ -200,3 +200,14 @@ def test_missing_video_of_synthetic_run_says_how_to_regenerate(tmp_path, capsys,
     err = capsys.readouterr().err.strip()
     assert "stage track_underwater" in err and "underwater.mp4" in err
     assert "waterentry synth mini --scenario paper --seed 0" in err
+
+
+def test_run_with_nothing_to_compare_says_so(tmp_path, capsys):
+    run = make_run(tmp_path)
+    text = (run / "run.toml").read_text()
+    text = text.replace('table = "reference/table1.csv"\n', "").replace("peak_radial_g = -25.0\n", "")
+    (run / "run.toml").write_text(text.replace("peak_time_s = 0.07\n", ""))
+    assert validate(run, tmp_path / "root", "--mc", "0", "--strict") == 0
+    assert "verdict: none (no tolerance of the run could be evaluated)" in capsys.readouterr().out
+    html = (tmp_path / "root" / "reports" / "mini" / "report.html").read_text(encoding="utf-8")
+    assert "no tolerance could be evaluated" in html

@@ -86,7 +86,10 @@ def run(args) -> int:
         print("  Monte Carlo: off (no entry-state covariance or --mc 0)")
     for line in _verdict_lines(comp):
         print(line)
-    verdict = "PASS" if res.passed else f"FAIL ({n_fail} tolerance check(s) failed)"
+    if not comp["verdict"]["checks"]:
+        verdict = "none (no tolerance of the run could be evaluated)"
+    else:
+        verdict = "PASS" if res.passed else f"FAIL ({n_fail} tolerance check(s) failed)"
     print(f"verdict: {verdict}")
     print(f"report: {res.html}  {res.pdf}")
     sys.stdout.flush()
