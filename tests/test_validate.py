@@ -98,8 +98,9 @@ def test_writes_everything_and_exit_0(done, capsys):
     html = (rep / "report.html").read_text(encoding="utf-8")
     assert "Published: the run has no on-shore camera" in html
     # no machine paths leak into the processed files or the report
-    for p in list(proc.iterdir()) + [rep / "report.html"]:
-        assert str(root) not in p.read_text(encoding="utf-8", errors="ignore"), p.name
+    for p in list(proc.iterdir()) + [rep / "report.html", rep / "report.pdf"]:
+        text = p.read_text(encoding="latin-1")
+        assert str(root) not in text and str(run) not in text, p.name
 
 
 def test_comparison_matches_an_independent_computation(done):
