@@ -711,8 +711,13 @@ def run_optimize(setup: StudySetup, alphas_deg: list[float], T_s: float = 0.2,
     workers = default_workers() if workers is None else workers
     from pipeline.progress import Progress
 
+    a, b = control.bounds_for_horizon(T_s)
+    # golden section: 2 evaluations in Step 1, one per iteration, one at the end
+    rounds = None
+    if 0 < tol_rads < b - a:
+        rounds = 3 + math.ceil(math.log(tol_rads / (b - a)) / math.log(control.GOLDEN_HIGH))
     with ObjectivePool(setup, workers) as pool, \
-            Progress(None, "Eq. 26 search rounds", enabled=progress) as bar:
+            Progress(rounds, "Eq. 26 search rounds", enabled=progress) as bar:
         return _run_optimize(setup, alphas_deg, T_s, objective, tol_rads, grid, brent, pool, bar)
 
 
