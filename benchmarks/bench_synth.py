@@ -23,25 +23,29 @@ def main() -> dict:
         render_frame(sc, cam, 0)  # static layers
         n = sc.camera(cam).n_frames
         frames = range(0, n, max(1, n // 20))
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for i in frames:
             render_frame(sc, cam, i)
         dt = (time.perf_counter() - t0) / len(frames)
+        dc = (time.process_time() - c0) / len(frames)
         out[f"render_{cam}_ms_per_frame"] = round(1000 * dt, 1)
-        print(f"   render {cam}: {1000 * dt:.1f} ms/frame ({sc.camera(cam).width} x "
-              f"{sc.camera(cam).height})")
+        out[f"render_{cam}_cpu_ms_per_frame"] = round(1000 * dc, 1)
+        print(f"   render {cam}: {1000 * dt:.1f} ms/frame wall, {1000 * dc:.1f} ms CPU "
+              f"({sc.camera(cam).width} x {sc.camera(cam).height})")
     with tempfile.TemporaryDirectory() as tmp:
         for label, kw, target in (("small", dict(scale=0.5, onshore_s=0.1, underwater_s=0.12),
                                    TARGET_SMALL_RUN_S),
                                   ("full", {}, TARGET_FULL_RUN_S)):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             files = write_run(Path(tmp) / label, make_scenario("paper", 0, **kw))
             dt = time.perf_counter() - t0
+            out[f"{label}_run_cpu_s"] = round(time.process_time() - c0, 2)
             size = sum(files.values())
             out[f"{label}_run_s"] = round(dt, 2)
             out[f"{label}_run_mb"] = round(size / 1e6, 2)
             ok = "ok" if dt <= target else "SLOW"
-            print(f"   {label} run: {dt:.1f} s (target {target:g} s, {ok}), {size / 1e6:.2f} MB")
+            print(f"   {label} run: {dt:.1f} s wall (target {target:g} s, {ok}), "
+                  f"{out[f'{label}_run_cpu_s']:.1f} s CPU, {size / 1e6:.2f} MB")
     return out
 
 
