@@ -497,6 +497,13 @@ def _provenance(kind: str, params: dict) -> dict:
             "matplotlib": matplotlib.__version__}
 
 
+def _provenance_block() -> tuple:
+    prov = _provenance("", {})
+    return ("p", f"Made by waterentry {prov['version']} (numpy {prov['numpy']}, scipy "
+                 f"{prov['scipy']}, matplotlib {prov['matplotlib']}); every parameter is in "
+                 "provenance.json beside this page.")
+
+
 def _clean_out(out: Path, keep: set[str]) -> None:
     """Remove case CSVs of an earlier study in ``out/cases`` that this one does not write."""
     cases = out / "cases"
@@ -527,7 +534,7 @@ def write_sweep(out_dir, res: SweepResult) -> list[Path]:
     plot_cases = _plot_cases(cs, labels)
     title = f"Water-entry study: {prefix.lower()} ({res.setup.speed_ms:g} m/s, " \
             f"slope {res.setup.slope_deg:g}°)"
-    text = _sweep_blocks(res)
+    text = _sweep_blocks(res) + [_provenance_block()]
     pngs = rep.write_pngs_and_pdf(out, title, text,
                                   lambda: rep.case_figures(plot_cases, prefix))
     written += [out / f"{stem}.png" for stem, _ in pngs]
@@ -854,7 +861,7 @@ def write_optimize(out_dir, res: OptimizeResult) -> list[Path]:
 
     title = (f"Optimal initial pitch rate (Eq. 26), {res.setup.speed_ms:g} m/s, "
              f"slope {res.setup.slope_deg:g}°")
-    text = _optimize_blocks(res)
+    text = _optimize_blocks(res) + [_provenance_block()]
     pngs = rep.write_pngs_and_pdf(out, title, text, make_figures)
     written += [out / f"{stem}.png" for stem, _ in pngs]
     blocks = text + [("png", f"Optimal initial pitch rate: {rep.caption(stem, 24)}", data)
