@@ -76,7 +76,7 @@ def median_background(frames: list[np.ndarray], max_frames: int = 31) -> np.ndar
     return np.where(agree > 0, cand[2], out).astype(np.float32)
 
 
-def sparse_grid(shape: tuple[int, int], n: int = 2048) -> tuple[np.ndarray, np.ndarray]:
+def sparse_grid(shape: tuple[int, int], n: int = 1024) -> tuple[np.ndarray, np.ndarray]:
     """Row and column indices of about ``n`` pixels on a regular grid."""
     h, w = shape[:2]
     step = max(1, int(np.sqrt(h * w / n)))

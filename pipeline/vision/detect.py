@@ -94,15 +94,8 @@ class BodyModel:
 
     def width_and_slope(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """width(u) [px] and its derivative d width / du, linear in the table."""
-        x = (u - self._u0) / self.step_px
-        i = np.clip(x.astype(np.intp), 0, self._w.size - 2)
-        f = np.clip(x - i, 0.0, 1.0)
-        out = (x < 0) | (x > self._w.size - 1)
-        w = self._w[i] + f * (self._w[i + 1] - self._w[i])
-        dw = self._dw[i] + f * (self._dw[i + 1] - self._dw[i])
-        w[out] = 0.0
-        dw[out] = 0.0
-        return w, dw
+        return (np.interp(u, self._u, self._w, left=0.0, right=0.0),
+                np.interp(u, self._u, self._dw, left=0.0, right=0.0))
 
 
 @dataclass
@@ -220,7 +213,7 @@ class FramePair:
 
 def sample_strip(src, origin: tuple[int, int], center: np.ndarray,
                  direction: np.ndarray, s_range: tuple[float, float],
-                 t_half: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 t_half: float, step: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Resample ``src`` (float32, NaN = unusable) on an axis-aligned grid.
 
     Returns ``(S, s, t)``: ``S[i, j]`` is the value at image point
@@ -231,16 +224,14 @@ def sample_strip(src, origin: tuple[int, int], center: np.ndarray,
 
     eu, ev = float(direction[0]), float(direction[1])
     s0 = float(np.floor(s_range[0]))
-    ns = int(np.ceil(s_range[1] - s0)) + 1
+    ns = int(np.ceil((s_range[1] - s0) / step)) + 1
     t0 = -float(np.ceil(t_half))
     nt = int(2 * np.ceil(t_half)) + 1
     cu = float(center[0]) - origin[0]
     cv_ = float(center[1]) - origin[1]
-    m = np.array([[eu, -ev, cu + s0 * eu - t0 * (-ev)],
-                  [ev, eu, cv_ + s0 * ev + t0 * eu]], dtype=np.float64)
-    # note: normal n = (-ev, eu); point = c + s e + t n
-    m[0, 2] = cu + s0 * eu + t0 * (-ev)
-    m[1, 2] = cv_ + s0 * ev + t0 * eu
+    # point = c + s e + t n with the normal n = (-ev, eu), s = s0 + step j, t = t0 + i
+    m = np.array([[step * eu, -ev, cu + s0 * eu - t0 * ev],
+                  [step * ev, eu, cv_ + s0 * ev + t0 * eu]], dtype=np.float64)
     flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
     if isinstance(src, FramePair):
         F = cv2.warpAffine(src.frame, m, (ns, nt), flags=flags, borderMode=cv2.BORDER_REPLICATE)
@@ -251,11 +242,11 @@ def sample_strip(src, origin: tuple[int, int], center: np.ndarray,
     else:
         S = cv2.warpAffine(src, m, (ns, nt), flags=flags, borderMode=cv2.BORDER_CONSTANT,
                            borderValue=float("nan"))
-    return S, s0 + np.arange(ns), t0 + np.arange(nt)
+    return S, s0 + step * np.arange(ns), t0 + np.arange(nt)
 
 
 def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: float,
-             r_exp: np.ndarray | None = None):
+             r_exp: np.ndarray | None = None, centroid: bool = True):
     """Width w(s) [px], centroid t_c(s) [px] and validity per strip column.
 
     Coverage is ``pol * d / C`` clipped to [0, 1]: opposite-polarity clutter
@@ -274,8 +265,10 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
         # a column counts where the rows the body can cover there are usable
         need = np.abs(t[inb])[:, None] <= (r_exp[None, :] + 3.0)
         valid = np.all(fin | ~need, axis=0)
-    c = np.where(np.isfinite(B), B, 0.0) / contrast
-    c = np.where(c > BRIGHT_CLUTTER, 0.0, np.clip(c, 0.0, 1.0))
+    c = np.nan_to_num(B, nan=0.0, copy=True)
+    c *= np.float32(1.0 / contrast)
+    c[c > BRIGHT_CLUTTER] = 0.0
+    np.clip(c, 0.0, 1.0, out=c)
     # zero-mean noise on the background would bias a clipped sum: count only
     # pixels that stand out of the noise, or touch a pixel that does
     thr = min(3.0 * sigma / contrast, 0.5)
@@ -283,8 +276,10 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
     near = sure.copy()
     near[1:] |= sure[:-1]
     near[:-1] |= sure[1:]
-    c = np.where(near, c, 0.0)
-    w = c.sum(axis=0)
+    c *= near
+    w = c.sum(axis=0, dtype=np.float64)
+    if not centroid:
+        return w, None, valid
     tc = np.where(w > 0, (c * t[inb][:, None]).sum(axis=0) / np.maximum(w, 1e-9), 0.0)
     return w, tc, valid
 
@@ -312,7 +307,8 @@ def _line_fit(s: np.ndarray, y: np.ndarray, wts: np.ndarray) -> tuple[float, flo
     """Robust weighted straight line y = a + b s (two Huber reweightings)."""
     a = b = 0.0
     ww = wts.copy()
-    for _ in range(3):
+    pos = wts > 0
+    for _ in range(2):
         sw = ww.sum()
         if sw <= 0:
             return 0.0, 0.0
@@ -322,7 +318,7 @@ def _line_fit(s: np.ndarray, y: np.ndarray, wts: np.ndarray) -> tuple[float, flo
         b = (ww * (s - sm) * (y - ym)).sum() / var if var > 0 else 0.0
         a = ym - b * sm
         r = np.abs(y - a - b * s)
-        scale = 1.4826 * np.median(r[wts > 0]) + 0.05
+        scale = 1.2533 * float(np.mean(r[pos])) + 0.05
         ww = wts * np.minimum(1.0, 1.5 * scale / np.maximum(r, 1e-12))
     return float(a), float(b)
 
@@ -339,7 +335,7 @@ class ProfileFit:
 
 def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray,
                 reverse: bool, fix_scale: bool, init: tuple[float, float, float] | None = None,
-                max_iter: int = 10) -> ProfileFit | None:
+                max_iter: int = 10, col_w: np.ndarray | None = None) -> ProfileFit | None:
     """Fit ``w(s)`` by ``amp * scale * width((s - s_tail) / scale)`` (head toward +s).
 
     With ``reverse`` the head points toward -s (the profile is mirrored and
@@ -357,8 +353,9 @@ def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray
     L = body.length_px
     if init is not None:
         st0 = -init[0] if reverse else init[0]
+        cw = None if col_w is None else (col_w[::-1] if reverse else col_w)[valid]
         return _gauss_newton(body, sv, wv, np.array([st0, init[1], init[2]]), fix_scale, reverse,
-                             max_iter)
+                             max_iter, cw)
     # start: best integer shift of the template (scale 1, amplitude 1)
     tmpl_u = np.arange(0.0, np.ceil(L) + 1.0)
     tmpl = body.width(tmpl_u)
@@ -374,14 +371,16 @@ def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray
 
 
 def _gauss_newton(body: BodyModel, sv: np.ndarray, wv: np.ndarray, p: np.ndarray,
-                  fix_scale: bool, reverse: bool, max_iter: int = 10) -> ProfileFit:
+                  fix_scale: bool, reverse: bool, max_iter: int = 10,
+                  col_w: np.ndarray | None = None) -> ProfileFit:
     """Huber-weighted Gauss-Newton on (s_tail, scale, amp) from the start ``p``."""
     L = body.length_px
-    wts = np.ones_like(wv)
+    cw = np.ones_like(wv) if col_w is None else col_w
     # only the columns near the body matter; the rest is background
     near0 = (sv > p[0] - 0.2 * L) & (sv < p[0] + 1.2 * L)
     if near0.sum() >= 10:
-        sv, wv, wts = sv[near0], wv[near0], wts[near0]
+        sv, wv, cw = sv[near0], wv[near0], cw[near0]
+    wts = cw
     mad = None
     for it in range(max_iter):
         u = (sv - p[0]) / p[1]
@@ -389,8 +388,9 @@ def _gauss_newton(body: BodyModel, sv: np.ndarray, wv: np.ndarray, p: np.ndarray
         r = wv - p[2] * p[1] * W
         if it >= 1:
             if mad is None or it == 3:
-                mad = 1.4826 * float(np.median(np.abs(r))) + 1e-3
-            wts = np.minimum(1.0, (2.0 * mad) / np.maximum(np.abs(r), 1e-12))
+                # mean absolute residual: 0.80 sigma for Gaussian noise, no sort
+                mad = 1.2533 * float(np.mean(np.abs(r))) + 1e-3
+            wts = cw * np.minimum(1.0, (2.0 * mad) / np.maximum(np.abs(r), 1e-12))
         J = np.stack([-p[2] * dW, p[2] * (W - u * dW) if not fix_scale else 0.0 * W,
                       p[1] * W])
         Jw = J * wts
@@ -467,31 +467,33 @@ def _edge_midpoints(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float 
     the expected edge ``t = -r_exp`` (lower) and ``t = +r_exp`` (upper); the
     location of the steepest grey-level change of a blurred step does not
     depend on the step's height, hence on the shading. Columns without two
-    clear edges get weight 0.
+    clear edges get weight 0. Only the rows near the expected edges are read.
     """
-    Sz = np.nan_to_num(S, nan=0.0)
-    G = np.abs(np.diff(Sz, axis=0))                   # at t + 0.5
-    tg = t[:-1] + 0.5
-    nt, ns = G.shape
+    nt, ns = S.shape
     cols = np.arange(ns)
+    k = int(np.ceil(win)) + 1
+    offs = np.arange(-k, k + 1)
     out = []
     for sign in (-1.0, 1.0):
-        target = sign * r_exp                          # expected edge per column
-        d = np.abs(tg[:, None] - target[None, :])
-        Gw = np.where(d <= win, G, -1.0)
-        i = np.argmax(Gw, axis=0)
-        g0 = Gw[i, cols]
-        im = np.clip(i - 1, 0, nt - 1)
-        ip = np.clip(i + 1, 0, nt - 1)
-        gm, gp = G[im, cols], G[ip, cols]
+        # gradient sample g_j between rows j and j+1 sits at t[0] + j + 0.5
+        j0 = np.rint(sign * r_exp - t[0] - 0.5).astype(np.intp)
+        rows = np.clip(j0[None, :] + offs[:, None], 0, nt - 2)          # (2k+1, ns)
+        g = np.abs(S[rows + 1, cols] - S[rows, cols])
+        g = np.where(np.isfinite(g), g, -1.0)
+        tg = t[0] + rows + 0.5
+        g = np.where(np.abs(tg - sign * r_exp) <= win, g, -1.0)
+        i = np.argmax(g[1:-1], axis=0) + 1                                # keep neighbours
+        g0 = g[i, cols]
+        gm, gp = g[i - 1, cols], g[i + 1, cols]
         den = gm - 2.0 * g0 + gp
         off = np.where(den < 0, 0.5 * (gm - gp) / np.where(den < 0, den, -1.0), 0.0)
         off = np.clip(off, -0.5, 0.5)
-        out.append((tg[i] + off, np.maximum(g0, 0.0)))
+        out.append((tg[i, cols] + off, np.maximum(g0, 0.0)))
     (lo, glo), (hi, ghi) = out
-    mid = 0.5 * (lo + hi)
-    strength = np.minimum(glo, ghi)
-    return mid, strength
+    return 0.5 * (lo + hi), np.minimum(glo, ghi)
+
+
+MID_STEP = 4  # column spacing [px] of the middle of the body in the tracking path
 
 
 def _measure_fast(ctx: FrameContext, src, origin, sigma, c, e, polarity, C, s_half, band,
@@ -505,21 +507,36 @@ def _measure_fast(ctx: FrameContext, src, origin, sigma, c, e, polarity, C, s_ha
     """
     body = ctx.body
     L = body.length_px
-    S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
+    # both ends at 1 px, the long middle (which only sets scale and
+    # amplitude) every MID_STEP px: a third of the pixels of a full strip
+    m0, m1 = -0.5 * L + 0.22 * L, 0.5 * L - 0.3 * L
+    if m1 - m0 > 60 * MID_STEP:  # long bodies only: three strips cost more calls
+        parts = [sample_strip(src, origin, c, e, (-s_half, m0), t_half),
+                 sample_strip(src, origin, c, e, (m0 + MID_STEP, m1 - 1), t_half, step=MID_STEP),
+                 sample_strip(src, origin, c, e, (m1, s_half), t_half)]
+        S = np.concatenate([p[0] for p in parts], axis=1)
+        s = np.concatenate([p[1] for p in parts])
+        t = parts[0][2]
+        col_w = np.concatenate([np.ones(parts[0][1].size), np.full(parts[1][1].size, MID_STEP),
+                                np.ones(parts[2][1].size)])
+    else:
+        S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
+        col_w = None
     if polarity < 0:
         S = -S
     r_pred = _expected_radius(body, s, -0.5 * L, 1.0, False)
-    w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_pred)
-    fit = fit_profile(body, s, w, valid, False, False, init=(-0.5 * L, 1.0, 1.0), max_iter=4)
+    w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_pred, centroid=False)
+    fit = fit_profile(body, s, w, valid, False, False, init=(-0.5 * L, 1.0, 1.0), max_iter=3,
+                      col_w=col_w)
     if fit is None:
         return Detection(reason="not_found")
     r_exp = _expected_radius(body, s, fit.s_tail, fit.scale, False)
-    step = 2 if s.size > 200 else 1
-    mid, strength = _edge_midpoints(S[:, ::step], t, r_exp[::step])
-    sel = valid[::step] & (r_exp[::step] > 3.0) & (strength > 0)
+    mid, strength = _edge_midpoints(S, t, r_exp)
+    sel = valid & (r_exp > 3.0) & (strength > 0)
     if sel.sum() < 5:
         return Detection(reason="not_found")
-    a, b = _line_fit(s[::step][sel], mid[sel], strength[sel])
+    sw = strength if col_w is None else strength * col_w
+    a, b = _line_fit(s[sel], mid[sel], sw[sel])
     n = np.array([-e[1], e[0]])
     s_t = fit.s_tail
     s_h = fit.s_tail + fit.scale * L
@@ -657,9 +674,8 @@ def _finish(ctx: FrameContext, body: BodyModel, best: ProfileFit, tail, head, s,
     L = body.length_px
 
     def col_valid(s0: float) -> bool:
-        j = int(round(s0 - s[0]))
-        lo, hi = max(j - 3, 0), min(j + 4, len(s))
-        return hi > lo and bool(valid[lo:hi].all())
+        near = np.abs(s - s0) <= 3.0
+        return bool(near.any() and valid[near].all()) and s[0] <= s0 <= s[-1]
 
     tail_seen = col_valid(s_t)
     head_seen = col_valid(s_h)
