@@ -623,14 +623,15 @@ def data_sources(cfg: RunConfig, es: dict, paths: Paths) -> dict[str, dict]:
         out["reference"] = {"t_s": ref["t_s"].to_numpy(float), "x_mm": ref["x_mm"].to_numpy(float),
                             "y_mm": ref["y_mm"].to_numpy(float),
                             "slope_deg": ref["slope_deg"].to_numpy(float), "shift": 0.0,
-                            "travel": None}
+                            "travel": None, "file": cfg.reference.table}
     if "underwater" in cfg.cameras:
         tr = read_track_ok(paths.p("track_underwater.csv"), "underwater track")
         if len(tr) >= 2:
             out["track"] = {"t_s": tr["t_s"].to_numpy(float), "x_mm": tr["cg_x_mm"].to_numpy(float),
                             "y_mm": tr["cg_y_mm"].to_numpy(float),
                             "slope_deg": tr["slope_deg"].to_numpy(float),
-                            "shift": track_shift_s(es), "travel": cfg.camera("underwater").travel}
+                            "shift": track_shift_s(es), "travel": cfg.camera("underwater").travel,
+                            "file": paths.p("track_underwater.csv")}
     return out
 
 
@@ -836,9 +837,12 @@ def do_compare(cfg: RunConfig, paths: Paths, out: Path) -> None:
         if travel is None:
             travel = C.infer_travel(st, sim["x_m"], src["t_s"], src["x_mm"], src["shift"])
             how = "inferred from the direction of motion"
-        r = C.compare_trajectory(st, sim["x_m"], sim["y_m"], sim["theta_deg"], src["t_s"],
-                                 src["x_mm"], src["y_mm"], src["slope_deg"], travel=travel,
-                                 t_shift_s=src["shift"])
+        try:
+            r = C.compare_trajectory(st, sim["x_m"], sim["y_m"], sim["theta_deg"], src["t_s"],
+                                     src["x_mm"], src["y_mm"], src["slope_deg"], travel=travel,
+                                     t_shift_s=src["shift"])
+        except ValueError as exc:
+            raise InputError(f"{src['file']}: {exc}") from None
         r["travel_from"] = how
         traj[name] = r
         s = r["series"]

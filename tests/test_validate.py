@@ -212,3 +212,12 @@ def test_run_with_nothing_to_compare_says_so(tmp_path, capsys):
     assert "verdict: none (no tolerance of the run could be evaluated)" in capsys.readouterr().out
     html = (tmp_path / "root" / "reports" / "mini" / "report.html").read_text(encoding="utf-8")
     assert "no tolerance could be evaluated" in html
+
+
+def test_reference_outside_the_simulated_span_names_the_file(tmp_path, capsys):
+    run = make_run(tmp_path)
+    (run / "reference" / "table1.csv").write_text("t_s,slope_deg,x_mm,y_mm\n0.5,80,0,0\n0.6,85,1,1\n")
+    assert validate(run, tmp_path / "root", "--mc", "0") == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("table1.csv: no data sample falls inside the simulated time span")
+    assert "stage compare" in err
