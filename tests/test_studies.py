@@ -240,7 +240,9 @@ def test_objective_is_continuous_across_steps():
     # jump by that much (measured: 0.022 deg) each time the event moves a step;
     # located inside the step, the objective changes by ~3.4e-3 deg per 1e-3 rad/s
     # sample, smoothly (measured variation of the increments: 6e-4 deg).
-    w = -2.4487 + np.linspace(-0.03, 0.03, 61)
+    U = lambda x: float(studies.objective_batch(FAST, [10.0], [x], 0.2)[0])  # noqa: E731
+    w_opt = control.golden_section(U, A_T, B_T, tol=1e-3).x
+    w = w_opt + np.linspace(-0.03, 0.03, 61)
     u = np.degrees(studies.objective_batch(FAST, np.full_like(w, 10.0), w, 0.2))
     i = int(np.argmin(u))
     assert 10 < i < 50
