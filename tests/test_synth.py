@@ -54,7 +54,7 @@ def test_same_seed_gives_identical_files(small_run, tmp_path):
 def test_run_folder_is_complete_and_loads(small_run):
     out, files = small_run
     for name in ("run.toml", "onshore.mp4", "underwater.mp4", "accel.mcap", "truth/onshore.csv",
-                 "truth/underwater.csv", "truth/entry_state.json", "truth/accel.json",
+                 "truth/underwater.csv", "truth/entry_state.json", "truth/accel.json", "truth/provenance.json",
                  "reference/table.csv"):
         assert name in files and files[name] > 0, name
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary left
@@ -431,3 +431,14 @@ def test_failure_midway_leaves_no_partial_run(tmp_path, monkeypatch):
         rf.write_run(existing, make_scenario("steep", 0, scale=0.25, onshore_s=0.03,
                                              underwater_s=0.02))
     assert sorted(p.name for p in existing.iterdir()) == ["keep.txt"]
+
+
+def test_provenance_hashes_match_the_files(small_run):
+    out, _ = small_run
+    prov = json.loads((out / "truth/provenance.json").read_text())
+    assert prov["scenario"] == "murky" and prov["seed"] == 5
+    assert prov["options"] == SMALL
+    assert set(prov["sha256"]) == set(_hashes(out)) - {"truth/provenance.json"}
+    for name, digest in prov["sha256"].items():
+        assert hashlib.sha256((out / name).read_bytes()).hexdigest() == digest, name
+    assert "/" not in prov["command"].split()[2]  # no machine path in the outputs

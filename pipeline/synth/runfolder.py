@@ -133,6 +133,32 @@ def run_toml(sc: Scenario, peaks: dict, accel_format: str) -> str:
     return out.rstrip("\n") + "\n"
 
 
+def provenance(sc: Scenario, accel_format: str, folder: Path) -> dict:
+    """truth/provenance.json: generator, versions, options and the SHA-256 of every
+    file written so far (no times, no absolute paths)."""
+    import cv2
+    import scipy
+
+    from pipeline import __version__
+    from pipeline.ioutil import sha256_file
+
+    files = {str(p.relative_to(folder)): sha256_file(p)
+             for p in sorted(folder.rglob("*")) if p.is_file()}
+    out = {
+        "generator": "waterentry synth",
+        "waterentry": __version__,
+        "command": f"waterentry synth OUT_DIR --scenario {sc.name} --seed {sc.seed}",
+        "scenario": sc.name, "seed": sc.seed, "options": sc.options,
+        "accel_format": accel_format,
+        "libraries": {"numpy": np.__version__, "scipy": scipy.__version__,
+                      "opencv": cv2.__version__},
+        "published_data": sc.published,
+        "fit": {k: float(v) for k, v in sc.fit_info.items()},
+        "sha256": files,
+    }
+    return out
+
+
 def write_video(sc: Scenario, cam_name: str, path: Path, progress=None) -> None:
     """Render every frame of one camera into an mp4v video at the camera's fps."""
     import cv2
@@ -204,6 +230,7 @@ def write_run(out_dir, sc: Scenario, accel_format: str = "json", quiet: bool = T
         else:
             write_csv(tmp_root / "reference" / "table.csv", reference_table(sc))
         write_text(tmp_root / "run.toml", run_toml(sc, peaks, accel_format))
+        write_json(tmp_root / "truth" / "provenance.json", provenance(sc, accel_format, tmp_root))
         for p in sorted(tmp_root.rglob("*")):
             if p.is_file():
                 rel = p.relative_to(tmp_root)

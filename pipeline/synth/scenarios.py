@@ -91,6 +91,7 @@ class Scenario:
     accel_noise_g: float
     ringing: list[tuple[float, float, float]]  # (frequency Hz, amplitude g, decay s)
     fit_info: dict = field(default_factory=dict)
+    options: dict = field(default_factory=dict)  # make_scenario's arguments
 
     @property
     def length_m(self) -> float:
@@ -295,7 +296,8 @@ def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
                     pitch_inertia_kgm2=inertia, density_kgm3=1000.0, g_ms2=g, truth=truth,
                     cameras=cams, sensor_from_tail_m=sensor, accel_rate_hz=20000.0,
                     accel_window_s=(-0.1, 0.2), accel_noise_g=0.25, ringing=ringing,
-                    fit_info=fit_info)
+                    fit_info=fit_info,
+                    options=dict(scale=scale, onshore_s=onshore_s, underwater_s=underwater_s))
 
 
 def truth_row(scenario: Scenario, camera_name: str, frame_index: int) -> dict:
