@@ -550,10 +550,10 @@ def write_sweep(out_dir, res: SweepResult) -> list[Path]:
 
 def _sweep_blocks(res: SweepResult) -> list[tuple]:
     s = res.setup
-    cols = ["case", "α0 [°]", "ω0 [°/s]", "overturned", "when [s]", "way",
+    cols = ["α0 [°]", "ω0 [°/s]", "overturned", "when [s]", "way",
             "full immersion [s]", "final slope [°]", "final α [°]", "final depth [m]",
             "horizontal travel [m]"]
-    rows = [[r.case, r.alpha0_deg, r.omega0_degs, r.overturned, r.overturn_time_s,
+    rows = [[r.alpha0_deg, r.omega0_degs, r.overturned, r.overturn_time_s,
              r.overturn_direction, r.full_immersion_time_s, r.final_slope_deg,
              r.final_alpha_deg, r.final_depth_m, r.horizontal_travel_m]
             for r in res.summary.itertuples(index=False)]

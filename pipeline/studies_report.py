@@ -235,13 +235,17 @@ def _text_page(title: str, blocks: Sequence[tuple]):
                 y -= 0.016 * nlines + 0.01
             elif b[0] == "table":
                 cols, rows = b[1], b[2]
-                h = 0.018 * (len(rows) + 1)
+                h = 0.018 * (len(rows) + 2)
                 ax = fig.add_axes((0.06, y - h, 0.88, h))
                 ax.axis("off")
+                labels = [str(c).replace(" [", "\n[") for c in cols]
                 tab = ax.table(cellText=[[_fmt(v) for v in r] for r in rows],
-                               colLabels=list(cols), loc="upper center", cellLoc="right")
+                               colLabels=labels, loc="upper center", cellLoc="right")
                 tab.auto_set_font_size(False)
                 tab.set_fontsize(6)
+                for j in range(len(cols)):       # two-line header row
+                    cell = tab[0, j]
+                    cell.set_height(2.0 * cell.get_height())
                 y -= h + 0.02
             if y < 0.05:
                 break
