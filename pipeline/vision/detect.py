@@ -136,21 +136,30 @@ def _moments_axis(m) -> tuple[np.ndarray, np.ndarray, float, float] | None:
             tr / 2.0 + disc, max(tr / 2.0 - disc, 1e-6))
 
 
+def reduction_factor(body: BodyModel) -> int:
+    """Block size of the candidate search: the body stays >= ~6 blocks wide."""
+    return int(np.clip(round(body.r_max_px / 3.0), 1, 8))
+
+
 def find_candidates(d: np.ndarray, origin: tuple[int, int], sigma: float, body: BodyModel,
                     contrast: float | None, polarity: int | None,
                     predicted_center: np.ndarray | None, max_candidates: int = 3,
-                    ) -> list[Candidate]:
+                    reduced: bool = False) -> list[Candidate]:
     """Body candidates in the foreground ``d`` (a crop whose corner is ``origin``).
 
-    ``d`` may hold NaN where the camera cannot see the body. Returns at most
-    ``max_candidates`` candidates, best score first.
+    ``d`` may hold NaN where the camera cannot see the body; with ``reduced``
+    it is already block-averaged by :func:`reduction_factor` (``origin`` then
+    in full-resolution pixels). Returns at most ``max_candidates``
+    candidates, best score first.
     """
     import cv2
 
     h, w = d.shape
-    f = int(np.clip(round(body.r_max_px / 3.0), 1, 8))  # body stays >= ~6 px wide
+    f = reduction_factor(body)
     dz = np.nan_to_num(d, nan=0.0)
-    if f > 1:
+    if reduced:
+        ds = dz
+    elif f > 1:
         hh, ww = h // f, w // f
         if hh < 2 or ww < 2:
             return []

@@ -19,7 +19,7 @@ from pipeline.kinematics import cg_and_slope
 from pipeline.model.geometry import Shape
 from pipeline.vision.background import gain_and_noise, median_background, sparse_grid
 from pipeline.vision.detect import (BodyModel, Detection, FrameContext, FramePair,
-                                    find_candidates, measure)
+                                    find_candidates, measure, reduction_factor)
 from pipeline.vision.video import FrameReader, fps_disagreement, probe
 
 COLUMNS = ["t_s", "frame", "head_x_mm", "head_y_mm", "tail_x_mm", "tail_y_mm",
@@ -102,13 +102,15 @@ class _Tracker:
             tried.append(det)
             if det.head_px is not None and self._plausible(det, pred):
                 return self._accept(k, det)
-        d, origin, sigma = fg(None)
+        ds, sigma = fg("reduced")
+        pair, _ = fg("pair")
         center = None if pred is None else (pred[0] + pred[1]) / 2.0
-        cands = find_candidates(d, origin, sigma, body, self.contrast, self.polarity, center)
+        cands = find_candidates(ds, (0, 0), sigma, body, self.contrast, self.polarity, center,
+                                reduced=True)
         if not cands and self.polarity is not None:
-            cands = find_candidates(d, origin, sigma, body, None, None, center)
+            cands = find_candidates(ds, (0, 0), sigma, body, None, None, center, reduced=True)
         for cand in cands:
-            det = measure(self.ctx, d, origin, sigma, cand.center, cand.direction,
+            det = measure(self.ctx, pair, (0, 0), sigma, cand.center, cand.direction,
                           cand.polarity, None, None if pred is None else pred[0])
             tried.append(det)
             if det.head_px is not None:
@@ -137,8 +139,11 @@ class _Tracker:
 class _Foreground:
     """``frame - gain * background`` on a region, NaN where the body cannot be seen."""
 
-    def __init__(self, background: np.ndarray, rows: tuple[float, float]):
+    def __init__(self, background: np.ndarray, rows: tuple[float, float], f: int = 1):
+        import cv2
+
         self.bg = background
+        self.f = f
         self.grid = sparse_grid(background.shape)
         self.rows = rows
         h = background.shape[0]
@@ -149,14 +154,26 @@ class _Foreground:
             self.bg_nan[:min(lo, h)] = np.nan
         if hi < h:
             self.bg_nan[max(hi, 0):] = np.nan
+        # block-averaged background for the candidate search; unusable blocks NaN
+        hh, ww = h // f, background.shape[1] // f
+        self.small_shape = (ww, hh)
+        self.bg_small = cv2.resize(self.bg_nan[:hh * f, :ww * f], (ww, hh),
+                                   interpolation=cv2.INTER_AREA)
 
     def bind(self, frame: np.ndarray):
         gain, sigma = gain_and_noise(frame, self.bg, self.grid)
         h, w = frame.shape
 
         def fg(roi):
-            if isinstance(roi, str):  # "pair": frame and background, resampled separately
+            if roi == "pair":  # frame and background, resampled separately
                 return FramePair(frame, self.bg_nan, gain), sigma
+            if roi == "reduced":  # block-averaged foreground for the candidate search
+                import cv2
+
+                f = self.f
+                fs = cv2.resize(frame[:self.small_shape[1] * f, :self.small_shape[0] * f],
+                                self.small_shape, interpolation=cv2.INTER_AREA)
+                return fs.astype(np.float32) - np.float32(gain) * self.bg_small, sigma
             if roi is None:
                 u0, v0, u1, v1 = 0, 0, w, h
             else:
@@ -300,7 +317,7 @@ def track_frames(frames, background: np.ndarray, camera: Camera, vehicle: Vehicl
     body = BodyModel(vehicle_shape(vehicle), camera.mm_per_px)
     h, w = background.shape
     ctx = FrameContext(body, (h, w), usable_rows(camera, h, medium))
-    fore = _Foreground(background, ctx.usable_rows)
+    fore = _Foreground(background, ctx.usable_rows, reduction_factor(body))
     tracker = _Tracker(ctx)
     dets: list[tuple[int, Detection]] = []
     try:
