@@ -67,6 +67,16 @@ def test_cli_bad_input_exits_2_without_output(tmp_path, capsys, argv, message):
     assert not out.exists()
 
 
+def test_cli_out_that_is_a_file(tmp_path, capsys):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    rc = cli.main(["sweep", "--speed", "20", "--slope", "60", "--alpha", "0", "--out", str(f),
+                   "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--out exists and is not a folder" in err and "Traceback" not in err
+    assert f.read_text() == "x"
+
+
 def test_cli_parses_negative_lists():
     p = cli.build_parser()
     a = p.parse_args(["optimize", "--speed", "20", "--slope", "60", "--alpha", "-10,-5,0,5,10",

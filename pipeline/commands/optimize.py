@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import argparse
 
-from pipeline.commands.sweep import add_common, allow_negative_lists, float_list
+from pipeline.commands.sweep import add_common, allow_negative_lists, check_out_dir, float_list
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,6 +48,7 @@ def run(args) -> int:
     from pipeline import studies
     from pipeline.errors import InputError
 
+    check_out_dir(args.out)
     alphas = float_list(args.alpha, "--alpha")
     if not (args.T > 0):
         raise InputError(f"--T: the horizon must be > 0 s, got {args.T}")

@@ -41,6 +41,20 @@ def float_list(text: str, option: str) -> list[float]:
     return out
 
 
+def check_out_dir(text: str) -> None:
+    """``--out`` must be a folder or not exist yet (it is created on success only)."""
+    from pathlib import Path
+
+    from pipeline.errors import InputError
+
+    p = Path(text)
+    if p.exists() and not p.is_dir():
+        raise InputError(f"{text}: --out exists and is not a folder")
+    for parent in p.parents:
+        if parent.exists() and not parent.is_dir():
+            raise InputError(f"{text}: --out lies under {parent}, which is not a folder")
+
+
 def allow_negative_lists(parser: argparse.ArgumentParser) -> None:
     """Let option values such as ``-10,-5,0`` through (argparse sees a flag otherwise)."""
     parser._negative_number_matcher = re.compile(r"^-\.?\d[\d.,eE+-]*$")
@@ -82,6 +96,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     from pipeline import studies
 
+    check_out_dir(args.out)
     if args.alpha is not None:
         values = float_list(args.alpha, "--alpha")
         kind = "alpha"
