@@ -23,7 +23,8 @@ Python API (stable; tests and other tools code against it)
     CG position/velocity/acceleration and slope/rate/rate-of-rate at times t
     [s from entry] in the global frame, ``points(t, station_m)``,
     ``specific_force(t, station_m)``); ``.entry`` (EntryState); ``.shape``,
-    ``.length_m``, ``.cg_from_tail_m``, ``.sensor_from_tail_m``.
+    ``.length_m``, ``.cg_from_tail_m``, ``.sensor_from_tail_m``; ``.options``
+    (the make_scenario arguments); ``.fit_info`` (Table 1 fit, scenario paper).
 ``render_frame(scenario, camera_name, frame_index, noise=True) -> np.ndarray``
     One frame, (height, width, 3) uint8 BGR, as VideoCapture.read() gives it.
     Frames are independent and deterministic (random access).
