@@ -1,9 +1,11 @@
 """Parametric studies and entry control: sweeps, overturn, the Eq. 26 optimum.
 
 Drivers of the ``sweep`` and ``optimize`` commands. Every study integrates all
-of its cases at once with the model's batch integrator; the optimisation
+of its cases in one call (:func:`simulate_cases`: the model's batch
+integrator from :data:`BATCH_MIN_CASES` cases on, its faster single-case path
+below); the optimisation
 advances all entry cases (golden section and the Brent cross-check) in
-lockstep, one batch simulation per iteration (:func:`pipeline.model.control.lockstep`).
+lockstep, one such call per iteration (:func:`pipeline.model.control.lockstep`).
 
 Conventions (the project's slope convention, docs/studies.md): slope angle
 theta below the horizontal direction of travel (nose-down +), path angle
@@ -242,7 +244,7 @@ def case_name(alpha0_deg: float, omega0_degs: float) -> str:
 
 def simulate_cases(setup: StudySetup, alpha0_deg, omega0_degs, t_end_s: float,
                    names: list[str] | None = None) -> CaseSet:
-    """Integrate N entry cases at once (the model's batch integrator).
+    """Integrate N entry cases in one call (batch integrator from BATCH_MIN_CASES cases).
 
     alpha0_deg, omega0_degs : arrays (N,), initial angle of attack [deg] and
     pitch rate [deg/s] in the slope convention; t_end_s [s].
@@ -605,7 +607,7 @@ class OptimizeResult:
 
 def objective_batch(setup: StudySetup, alpha0_deg: np.ndarray, omega0_rads: np.ndarray,
                     T_s: float, objective: str = "immersion") -> np.ndarray:
-    """Eq. 26 objective U [rad] for N (alpha0, omega0) pairs (one batch simulation).
+    """Eq. 26 objective U [rad] for N (alpha0, omega0) pairs (one simulation call).
 
     For the ``"immersion"`` objective the cases are first run to a shorter
     horizon, 1.25 L / V (about 1.25 times the time to full immersion), and only

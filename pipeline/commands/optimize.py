@@ -4,7 +4,7 @@ For each initial angle of attack, searches the initial pitch rate on
 [-pi/T, pi/T] that minimises the objective (default: |alpha| at full
 immersion) with the paper's golden-section search to --tol rad/s (Step 2
 erratum fixed), cross-checked with scipy's bounded Brent search. All entry
-cases advance in lockstep, one batch simulation per iteration. A grid of the
+cases advance in lockstep, one simulation call per iteration. A grid of the
 objective checks unimodality (warning when it fails). Angles follow the
 project's slope convention; the paper's Table 2, which uses the opposite
 signs, is mapped into it for comparison (docs/studies.md).

@@ -3,7 +3,7 @@
 The paper's two studies at 20 m/s and a 60 deg slope: initial angle of attack
 in 0, +-5, +-10, +-20 deg with no initial pitch rate (its Figs. 16-19), and
 initial pitch rate in 0, +-10, +-30, +-45 deg/s with no angle of attack
-(Figs. 20-23). All cases are integrated at once (one batch simulation).
+(Figs. 20-23). All cases are integrated in one call.
 Angles follow the project's slope convention (docs/studies.md).
 
 Writes into --out: one CSV per case (cases/<name>.csv), summary.csv
