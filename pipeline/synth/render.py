@@ -22,8 +22,7 @@ What a frame holds:
   cloud along the path of the nose behind the body, drawn behind the body and,
   sparser, in front of its edges; above the free surface line the inverted
   reflection of the scene; the part of the body above the surface is not seen;
-- sensor noise (a fixed per-pixel gain pattern, read noise and shot noise)
-  and an 8-bit quantisation.
+- sensor noise (read noise plus shot noise) and an 8-bit quantisation.
 """
 
 from __future__ import annotations
@@ -98,8 +97,7 @@ class _Static:
             self.ripple = (1.0 + 0.08 * _lowfreq(rng, h, w, 10, 2, aspect=5.0)).astype(np.float32)
         self.bg = (bg * vig).astype(np.float32)
         self.vig = vig
-        # fixed-pattern noise: a per-pixel gain spread of the sensor (PRNU), 0.8 %
-        self.prnu = (1.0 + 0.008 * rng.standard_normal((h, w))).astype(np.float32)
+
         if cam.underwater:
             self.bubble_col = (lk["bubbles"] * vig).astype(np.float32)
         tint = lk.get("tint", (1.0, 1.0, 1.0))
@@ -308,7 +306,6 @@ def render_frame(scenario: Scenario, camera_name: str, frame_index: int,
     elif t > 0.0:
         img = _spray(img, cam, t, scenario.seed)
     if noise:
-        img = cv2.multiply(img, st.prnu)
         # read noise plus shot noise: sigma^2 = n0^2 + 0.03 * signal (DN)
         rng = np.random.default_rng([scenario.seed, _CAM_ID.get(cam.name, 3), frame_index])
         sigma = cv2.sqrt(cv2.add(cv2.multiply(cv2.max(img, 0.0), 0.03), float(lk["noise"]) ** 2))
