@@ -305,8 +305,9 @@ def _call_model(model, setup: StudySetup, a0: np.ndarray, w0: np.ndarray, t_end_
 
 #: Below this many cases a loop of the model's single-case path (plain floats)
 #: is faster than its numpy batch path, whose cost per step hardly depends on N
-#: up to a few hundred cases (measured crossover: 30-50 cases, benchmarks/bench_batch.py).
-BATCH_MIN_CASES = 40
+#: up to a few hundred cases (measured crossover at dt 1e-3 s, 0.125 s runs:
+#: about 20 cases; batch 0.17 s for 10 cases, 0.21 s for 160).
+BATCH_MIN_CASES = 24
 
 
 def _stack(results, model):
