@@ -31,6 +31,8 @@ import numpy as np
 from pipeline.config import Vehicle, Water
 from pipeline.errors import InputError, ModelError
 from pipeline.model import control
+from pipeline.model.conventions import (TABLE2_ALPHA_AERO_DEG, TABLE2_OMEGA_AERO_RADS,
+                                        table2_in_slope_convention)
 
 #: The experiment vehicle (paper, "Model verification"; model notes erratum 2).
 EXPERIMENT_VEHICLE = Vehicle(length_m=2.0, mass_kg=65.1, cg_from_tail_m=1.08,
@@ -39,8 +41,8 @@ EXPERIMENT_VEHICLE = Vehicle(length_m=2.0, mass_kg=65.1, cg_from_tail_m=1.08,
 #: Table 2 of the paper as printed: initial angle of attack [deg] -> optimal
 #: initial pitch rate [rad/s], at 20 m/s and a 60 deg slope, in the paper's
 #: aerodynamic convention (alpha > 0 nose above the velocity, rate > 0 nose-up).
-PAPER_TABLE2 = ((-10.0, 2.3144), (-5.0, 1.0845), (0.0, -0.2468), (5.0, -1.6628),
-                (10.0, -3.1377))
+#: The numbers live with the model's convention map (pipeline.model.conventions).
+PAPER_TABLE2 = tuple(zip(TABLE2_ALPHA_AERO_DEG, TABLE2_OMEGA_AERO_RADS))
 #: Default step of ``optimize`` [s] when no run folder sets one: the Eq. 26
 #: searches need ~60 simulations per entry case; at 1e-3 s the optima of
 #: Table 2 differ from their 1e-4 s values by at most 1.4e-4 rad/s, about the
@@ -57,10 +59,12 @@ def paper_table2_project() -> list[tuple[float, float]]:
     The aerodynamic convention of Table 2 has alpha > 0 with the nose above
     the velocity and the rate > 0 nose-up; the project's has alpha > 0 with
     the nose below the velocity and omega > 0 nose-down. Both signs flip:
-    (alpha, omega)_project = (-alpha, -omega)_paper. The slope
+    (alpha, omega)_project = (-alpha, -omega)_paper
+    (:func:`pipeline.model.table2_in_slope_convention`). The slope
     d(omega)/d(alpha) keeps its sign. Sorted by the project's alpha.
     """
-    return sorted((-a, -w) for a, w in PAPER_TABLE2)
+    a, w = table2_in_slope_convention()
+    return sorted(zip(a.tolist(), w.tolist()))
 
 
 def paper_omega_project(alpha0_deg: float) -> float:
