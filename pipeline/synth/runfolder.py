@@ -9,9 +9,11 @@ partial run behind. Same scenario, seed and options give byte-identical files.
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import json
 import math
+import multiprocessing
 import os
 import shutil
 import tempfile
@@ -213,8 +215,15 @@ def write_run(out_dir, sc: Scenario, accel_format: str = "json", quiet: bool = T
     try:
         total = sc.cameras["onshore"].n_frames + sc.cameras["underwater"].n_frames
         with Progress(total, f"synth {sc.name}", enabled=not quiet) as prog:
-            for cname in ("onshore", "underwater"):
-                write_video(sc, cname, tmp_root / f"{cname}.mp4", prog)
+            # The two videos are independent (every frame renders on its own, in
+            # any order): the under-water one renders in a second process while
+            # this one renders the on-shore video. Same bytes as one after the other.
+            ctx = multiprocessing.get_context("fork") if hasattr(os, "fork") else None
+            with concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+                job = pool.submit(write_video, sc, "underwater", tmp_root / "underwater.mp4")
+                write_video(sc, "onshore", tmp_root / "onshore.mp4", prog)
+                job.result()
+                prog.update(sc.cameras["underwater"].n_frames)
         sig = write_accel(sc, tmp_root / "accel.mcap", accel_format)
         peaks = true_peaks(sc, sig)
         for cname in ("onshore", "underwater"):
