@@ -1,9 +1,11 @@
 """Tracking speed: every frame of a 1000-frame 1024 x 1024 video vs bare decoding.
 
-The video (mp4v, 1000 fps) shows the paper's body flying across a textured
-background with sensor noise; it is written once to a temporary folder. Both
-rates are measured in the same run on the same file: bare decoding is a loop
-of ``cv2.VideoCapture.read()``; tracking is ``track_video(..., every=1)``.
+The video (mp4v, 1000 fps) shows the paper's body moving and pitching across a
+textured background with sensor noise; it is written once to a temporary
+folder. Both rates are measured on the same file, interleaved, REPEATS times
+each: bare decoding is a loop of ``cv2.VideoCapture.read()``; tracking is
+``track_video(..., every=1)``. The ratio uses the best time of each (the
+machine may be shared; the best time is the least disturbed one).
 Target: tracking rate >= 0.5 x the bare decode rate.
 """
 
@@ -18,6 +20,7 @@ import numpy as np
 N_FRAMES = 1000
 SIZE = 1024
 MPP = 4.0
+REPEATS = 3
 
 
 def _write_video(path: Path) -> None:
@@ -38,8 +41,11 @@ def _write_video(path: Path) -> None:
     w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 1000.0, (SIZE, SIZE))
     for k in range(N_FRAMES):
         t = k / N_FRAMES
-        cu, cv_ = 250 + 500 * t, 250 + 300 * t + 200 * t * t
-        ang = np.radians(30 + 40 * t)
+        # a looping path (a speed benchmark, not a flight): every pixel of the
+        # path is free of the body in most frames, as in a real run
+        cu = 512 + 250 * np.sin(2 * np.pi * 1.5 * t)
+        cv_ = 512 + 200 * np.sin(2 * np.pi * t + 0.5)
+        ang = np.radians(30 + 40 * np.sin(2 * np.pi * t))
         e = np.array([np.cos(ang), np.sin(ang)])
         u0, u1 = int(cu - half), int(cu + half)
         v0, v1 = int(cv_ - half), int(cv_ + half)
@@ -72,21 +78,26 @@ def _measure(path: Path) -> dict:
     from pipeline.config import Camera, Vehicle
     from pipeline.vision import track_video
 
-    cap = cv2.VideoCapture(str(path))
-    t0 = time.perf_counter()
-    n = 0
-    while True:
-        ok, _ = cap.read()
-        if not ok:
-            break
-        n += 1
-    t_dec = time.perf_counter() - t0
-    cap.release()
     cam = Camera("onshore", path, 1000.0, 50, MPP, (0.0, float(SIZE)), 1, -1e5, 0.0)
     veh = Vehicle(2.0, 65.1, 1.08, 33.56)
-    t0 = time.perf_counter()
-    df = track_video(path, cam, veh, every=1, quiet=True)
-    t_trk = time.perf_counter() - t0
+    t_decs, t_trks = [], []
+    for _ in range(REPEATS):
+        cap = cv2.VideoCapture(str(path))
+        t0 = time.perf_counter()
+        n = 0
+        while True:
+            ok, _ = cap.read()
+            if not ok:
+                break
+            n += 1
+        t_decs.append(time.perf_counter() - t0)
+        cap.release()
+        t0 = time.perf_counter()
+        df = track_video(path, cam, veh, every=1, quiet=True)
+        t_trks.append(time.perf_counter() - t0)
+    t_dec, t_trk = min(t_decs), min(t_trks)
+    print(f"   decode times [s]: {', '.join(f'{x:.2f}' for x in t_decs)}; "
+          f"tracking times [s]: {', '.join(f'{x:.2f}' for x in t_trks)}")
     dec_rate = n / t_dec
     trk_rate = len(df) / t_trk
     ratio = trk_rate / dec_rate

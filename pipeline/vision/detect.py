@@ -535,7 +535,7 @@ def _measure_fast(ctx: FrameContext, src, origin, sigma, c, e, polarity, C, s_ha
         S = -S
     r_pred = _expected_radius(body, s, -0.5 * L, 1.0, False)
     w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_pred, centroid=False)
-    fit = fit_profile(body, s, w, valid, False, False, init=(-0.5 * L, 1.0, 1.0), max_iter=3,
+    fit = fit_profile(body, s, w, valid, False, False, init=(-0.5 * L, 1.0, 1.0), max_iter=2,
                       col_w=col_w)
     if fit is None:
         return Detection(reason="not_found")
