@@ -21,15 +21,15 @@ from pipeline.vision import COLUMNS
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_vision import render_body  # noqa: E402
 
-MPP = 8.0
+MPP = 12.0
 SIZE = (320, 480)
 N_FRAMES = 30
 
 
 def _pose(k):
     ang = np.radians(25.0 + 0.5 * k)
-    c = np.array([200.0 + 4.0 * k, 150.0 + 1.0 * k])
-    return c - 125.0 * np.array([np.cos(ang), np.sin(ang)]), ang
+    c = np.array([110.0 + 9.0 * k, 140.0 + 1.5 * k])
+    return c - 1000.0 / MPP * np.array([np.cos(ang), np.sin(ang)]), ang
 
 
 @functools.lru_cache(maxsize=None)
@@ -210,20 +210,26 @@ def test_truncated_video_processes_what_decodes(tmp_path):
     write_run(tmp_path, every=1, video="onshore.avi")
     out = tmp_path / "t.csv"
     r = track(path, "--run", tmp_path / "run.toml", "--camera", "onshore", "--out", out, "--quiet")
-    if r.returncode == 2:
-        # the container could not be opened at all: a one-line error naming the file
-        assert "onshore.avi" in r.stderr and "Traceback" not in r.stderr
-        assert not out.exists()
-        return
+    assert r.returncode == 0, r.stderr
     df = pd.read_csv(out)
     assert 0 < len(df) < N_FRAMES
     assert df["frame"].tolist() == list(range(len(df)))
-    if "truncated" not in r.stderr:
-        # the header itself was cut: the frame count is then unknown, and
-        # the summary line still says how many frames decoded
-        assert f"of {len(df)} decoded" in r.stderr
-    else:
-        assert f"{len(df)} of {N_FRAMES} frames decode" in r.stderr
+    assert f"of {len(df)} decoded" in r.stderr
+    assert f"truncated or damaged: {len(df)} of {N_FRAMES} frames decode" in r.stderr
+
+
+def test_truncated_mp4_without_index_is_an_error(tmp_path):
+    # an mp4 cut before its index (moov atom at the end) cannot be opened
+    path = tmp_path / "onshore.mp4"
+    write_video(path)
+    data = path.read_bytes()
+    path.write_bytes(data[:len(data) // 2])
+    write_run(tmp_path)
+    out = tmp_path / "t.csv"
+    r = track(path, "--run", tmp_path / "run.toml", "--camera", "onshore", "--out", out)
+    assert r.returncode == 2
+    assert "onshore.mp4: cannot open the video (unreadable or not a video)" in r.stderr
+    assert not out.exists()
 
 
 def test_bad_every_and_unknown_camera(run_dir, tmp_path):
