@@ -12,7 +12,7 @@ import argparse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from pipeline.synth.scenarios import SCENARIOS
+    from pipeline.synth.names import SCENARIOS
 
     parser.add_argument("out_dir", metavar="OUT_DIR", help="run folder to write")
     parser.add_argument("--scenario", default="paper",
@@ -39,7 +39,8 @@ def run(args) -> int:
 
     from pipeline.errors import InputError
     from pipeline.synth.runfolder import write_run
-    from pipeline.synth.scenarios import SCENARIOS, make_scenario
+    from pipeline.synth.names import SCENARIOS
+    from pipeline.synth.scenarios import make_scenario
 
     if args.scenario not in SCENARIOS:
         raise InputError(f"--scenario: unknown scenario '{args.scenario}'; choose one of "
