@@ -255,7 +255,8 @@ def sample_strip(src, origin: tuple[int, int], center: np.ndarray,
 
 
 def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: float,
-             r_exp: np.ndarray | None = None, centroid: bool = True):
+             r_exp: np.ndarray | None = None, centroid: bool = True,
+             s: np.ndarray | None = None):
     """Width w(s) [px], centroid t_c(s) [px] and validity per strip column.
 
     Coverage is ``pol * d / C`` clipped to [0, 1]: opposite-polarity clutter
@@ -275,9 +276,16 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
         need = np.abs(t[inb])[:, None] <= (r_exp[None, :] + 3.0)
         valid = np.all(fin | ~need, axis=0)
     c = np.nan_to_num(B, nan=0.0, copy=True)
-    c *= np.float32(1.0 / contrast)
-    c[c > BRIGHT_CLUTTER] = 0.0
-    np.clip(c, 0.0, 1.0, out=c)
+    level = (_shading_level(c, t[inb], r_exp, valid, contrast, s)
+             if r_exp is not None else None)
+    if level is None:
+        c *= np.float32(1.0 / contrast)
+        c[c > BRIGHT_CLUTTER] = 0.0
+        np.clip(c, 0.0, 1.0, out=c)
+    else:
+        c /= level
+        c[c > BRIGHT_CLUTTER] = 0.0
+        np.clip(c, 0.0, 1.0, out=c)
     # zero-mean noise on the background would bias a clipped sum: count only
     # pixels that stand out of the noise, or touch a pixel that does
     thr = min(3.0 * sigma / contrast, 0.5)
@@ -294,6 +302,44 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
 
 
 BRIGHT_CLUTTER = 2.5  # coverage above this multiple of the body contrast is not body
+
+
+def _shading_level(B: np.ndarray, tb: np.ndarray, r_exp: np.ndarray, valid: np.ndarray,
+                   contrast: float, s: np.ndarray | None = None) -> np.ndarray | None:
+    """Expected grey-level contrast of a fully covered pixel, per strip pixel.
+
+    A round body is shaded across its width (a highlight, a darker side); the
+    shading is a function of the normalised offset q = t / r(s). It is
+    measured on the cylinder (the columns of largest radius) as the median
+    over columns at each row, and mapped to every column through q. Dividing
+    by it turns grey levels into coverage also at the edge pixels, where a
+    single body level would over- or under-count partly covered pixels.
+    Returns None when there is too little cylinder to measure it.
+    """
+    r_cyl = float(np.max(r_exp))
+    cyl = valid & (r_exp >= 0.97 * r_cyl)
+    core = np.abs(tb) <= r_cyl - 1.0
+    if cyl.sum() < 10 or core.sum() < 3:
+        return None
+    prof = np.median(B[np.ix_(core, cyl)], axis=1)
+    prof = np.maximum(prof, 0.3 * contrast)
+    tc = tb[core]
+    q = tb[:, None] * (r_cyl / np.maximum(r_exp[None, :], 0.5))
+    level = np.interp(q, tc, prof).astype(np.float32)
+    # the contrast also drifts along the body (a background brighter at one
+    # end, vignetting): a straight-line trend of the inner pixels' ratio
+    inner = np.abs(q) <= 0.6 * r_cyl
+    body_cols = valid & (r_exp >= 0.4 * r_cyl)
+    if s is not None and body_cols.sum() >= 10:
+        ratio = np.where(inner, B / level, np.nan)[:, body_cols]
+        with np.errstate(all="ignore"):
+            g = np.nanmedian(ratio, axis=0)
+        ok = np.isfinite(g)
+        if ok.sum() >= 10:
+            a, b = _line_fit(s[body_cols][ok], g[ok], np.ones(int(ok.sum())))
+            trend = np.clip(a + b * s, 0.5, 2.0).astype(np.float32)
+            level = level * trend[None, :]
+    return level
 
 
 def _contrast(S: np.ndarray, t: np.ndarray, r_px: float) -> float:
@@ -534,7 +580,7 @@ def _measure_fast(ctx: FrameContext, src, origin, sigma, c, e, polarity, C, s_ha
     if polarity < 0:
         S = -S
     r_pred = _expected_radius(body, s, -0.5 * L, 1.0, False)
-    w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_pred, centroid=False)
+    w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_pred, centroid=False, s=s)
     fit = fit_profile(body, s, w, valid, False, False, init=(-0.5 * L, 1.0, 1.0), max_iter=2,
                       col_w=col_w)
     if fit is None:
@@ -639,7 +685,7 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
     S = polarity * S
     st0, sc0, _ = inits[rv0]
     r_exp = _expected_radius(body, s, st0, sc0, rv0)
-    w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_exp)
+    w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_exp, s=s)
     # the axis moved by a fraction of a pixel: the fits restart from the last ones
     fwd = fit_profile(body, s, w, valid, reverse=False, fix_scale=False, init=inits[False],
                       max_iter=gn_iter)
