@@ -28,13 +28,18 @@ class Progress:
         self._t0 = time.monotonic()
         self._last = 0.0
         self._drawn = False
+        # On a terminal the bar redraws in place; in a log file it writes a
+        # plain line now and then instead of a stream of carriage returns.
+        isatty = getattr(self.stream, "isatty", None)
+        self._tty = bool(isatty and isatty())
+        self._every_s = 0.2 if self._tty else 10.0
 
     def update(self, k: int = 1) -> None:
         self.n += k
         if not self.enabled:
             return
         now = time.monotonic()
-        if now - self._t0 < self.delay_s or now - self._last < 0.2:
+        if now - self._t0 < self.delay_s or now - self._last < self._every_s:
             return
         self._last = now
         self._draw(now)
@@ -45,17 +50,18 @@ class Progress:
             frac = min(self.n / self.total, 1.0)
             bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
             eta = (self.total - self.n) / rate if rate > 0 else float("inf")
-            msg = f"\r{self.label}: [{bar}] {self.n}/{self.total} {rate:.0f}/s eta {eta:.0f}s"
+            msg = f"{self.label}: [{bar}] {self.n}/{self.total} {rate:.0f}/s eta {eta:.0f}s"
         else:
-            msg = f"\r{self.label}: {self.n} {rate:.0f}/s"
-        self.stream.write(msg)
+            msg = f"{self.label}: {self.n} {rate:.0f}/s"
+        self.stream.write("\r" + msg if self._tty else msg + "\n")
         self.stream.flush()
         self._drawn = True
 
     def close(self) -> None:
         if self.enabled and self._drawn:
             self._draw(time.monotonic())
-            self.stream.write("\n")
+            if self._tty:
+                self.stream.write("\n")
             self.stream.flush()
 
     def __enter__(self):
