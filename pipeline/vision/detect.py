@@ -326,19 +326,24 @@ def _shading_level(B: np.ndarray, tb: np.ndarray, r_exp: np.ndarray, valid: np.n
     tc = tb[core]
     q = tb[:, None] * (r_cyl / np.maximum(r_exp[None, :], 0.5))
     level = np.interp(q, tc, prof).astype(np.float32)
-    # the contrast also drifts along the body (a background brighter at one
-    # end, vignetting): a straight-line trend of the inner pixels' ratio
+    # the contrast also drifts along the body: the scene behind it is
+    # brighter at one end (a sky gradient, vignetting) while the body's own
+    # shading stays the same. The offset of the inner pixels is measured per
+    # column, smoothed by a running median, and carried to the thin tip.
     inner = np.abs(q) <= 0.6 * r_cyl
-    body_cols = valid & (r_exp >= 0.4 * r_cyl)
+    body_cols = valid & (r_exp >= 0.3 * r_cyl)
     if s is not None and body_cols.sum() >= 10:
-        ratio = np.where(inner, B / level, np.nan)[:, body_cols]
+        from scipy.ndimage import median_filter
+
+        off = np.where(inner, B - level, np.nan)[:, body_cols]
         with np.errstate(all="ignore"):
-            g = np.nanmedian(ratio, axis=0)
+            g = np.nanmedian(off, axis=0)
         ok = np.isfinite(g)
         if ok.sum() >= 10:
-            a, b = _line_fit(s[body_cols][ok], g[ok], np.ones(int(ok.sum())))
-            trend = np.clip(a + b * s, 0.5, 2.0).astype(np.float32)
-            level = level * trend[None, :]
+            sg = s[body_cols][ok]
+            gs = median_filter(g[ok], size=15, mode="nearest")
+            level = level + np.interp(s, sg, gs).astype(np.float32)[None, :]
+            level = np.maximum(level, np.float32(0.3 * contrast))
     return level
 
 
