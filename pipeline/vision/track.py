@@ -62,8 +62,8 @@ def usable_rows(camera: Camera, height: int, medium: str) -> tuple[float, float]
     """
     v_wl = camera.origin_px[1] - camera.water_line_y_mm / camera.mm_per_px
     if medium == "water":
-        return (max(v_wl + 1.0, -0.5), height - 0.5)
-    return (-0.5, min(v_wl - 1.0, height - 0.5))
+        return (max(v_wl, -0.5), height - 0.5)
+    return (-0.5, min(v_wl, height - 0.5))
 
 
 @dataclass
