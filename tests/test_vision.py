@@ -168,7 +168,7 @@ def _synth_accuracy(name, seed, cam_name, every):
                 swaps=int(np.sum(swap[full & np.isfinite(eh)])))
 
 
-@pytest.mark.parametrize("name,seed", [("murky", 0), ("paper", 1)])
+@pytest.mark.parametrize("name,seed", [("murky", 0), ("paper", 1), ("steep", 2)])
 def test_onshore_accuracy_on_synthetic_runs(name, seed):
     # oracle: synth truth rows; tolerances: the accuracy targets
     m = _synth_accuracy(name, seed, "onshore", 20)

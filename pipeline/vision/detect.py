@@ -168,14 +168,25 @@ def find_candidates(d: np.ndarray, origin: tuple[int, int], sigma: float, body: 
         ds = dz
     sig = sigma / f
     thr = 5.0 * sig
+    # grey-level windows: "more than thr" finds a body that is the strongest
+    # thing in view; windows [lo, 3 lo] find a faint body next to a much
+    # brighter (or darker) distractor of the same polarity, such as a bubble
+    # cloud, whose level lies above the window
     if contrast is not None and np.isfinite(contrast):
-        thr = max(thr, 0.3 * abs(contrast))
+        windows = [(max(thr, 0.3 * abs(contrast)), np.inf)]
     else:
-        thr = max(thr, 0.3 * float(np.percentile(np.abs(ds), 99.9)))
+        top = float(np.percentile(np.abs(ds), 99.9))
+        windows = [(max(thr, 0.3 * top), np.inf)]
+        lo = thr
+        while lo * 3.0 < 0.8 * top:
+            windows.append((lo, 3.0 * lo))
+            lo *= 1.7
     exp_area = body.area_px2 / f ** 2
     cands: list[Candidate] = []
-    for pol in ((polarity,) if polarity else (1, -1)):
-        mask = ((pol * ds) > thr).astype(np.uint8)
+    for pol, (lo, hi) in [(p_, w_) for p_ in ((polarity,) if polarity else (1, -1))
+                          for w_ in windows]:
+        pds = pol * ds
+        mask = ((pds > lo) & (pds < hi)).astype(np.uint8)
         n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         for i in range(1, n):
             area = stats[i, cv2.CC_STAT_AREA]

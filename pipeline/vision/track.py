@@ -91,14 +91,13 @@ class _Tracker:
         pred = self.predict(k)
         tried = []
         near = self.last is not None and k - self.last[-1][0] <= 2
-        if pred is not None and near and self.polarity is not None and self.contrast is not None:
+        if pred is not None and self.polarity is not None and self.contrast is not None:
             h, t = pred
-            pad = 1.7 * body.r_max_px + 0.05 * body.length_px + 12.0
-            roi = (min(h[0], t[0]) - pad, min(h[1], t[1]) - pad,
-                   max(h[0], t[0]) + pad, max(h[1], t[1]) + pad)
             pair, sigma = fg("pair")
+            # next frame: one strip around the prediction; a longer gap: the
+            # full measurement, seeded with the predicted axis
             det = measure(self.ctx, pair, (0, 0), sigma, (h + t) / 2.0, h - t, self.polarity,
-                          self.contrast, h, fast=True)
+                          self.contrast, h, fast=near)
             tried.append(det)
             if det.head_px is not None and self._plausible(det, pred):
                 return self._accept(k, det)
