@@ -242,12 +242,7 @@ def test_bad_every_and_unknown_camera(run_dir, tmp_path):
     assert r.returncode == 2 and "no [camera.sideways] section" in r.stderr
 
 
-@pytest.mark.parametrize("scenario,seed", [
-    ("steep", 3),
-    pytest.param("bright", 2, marks=pytest.mark.xfail(
-        strict=False, reason="ok = 1 on 97 % of the fully visible frames: the three frames "
-                             "before the nose reaches the water are flagged partly_visible")),
-])
+@pytest.mark.parametrize("scenario,seed", [("steep", 3), ("bright", 2)])
 def test_end_to_end_on_a_synthetic_run(tmp_path, scenario, seed):
     # oracle: truth/onshore.csv of a run written by `waterentry synth --small` (mp4v
     # encoded, so the codec is part of the test); tolerances: the targets

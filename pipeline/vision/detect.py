@@ -284,7 +284,7 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
         valid = np.all(fin, axis=0)
     else:
         # a column counts where the rows the body can cover there are usable
-        need = np.abs(t[inb])[:, None] <= (r_exp[None, :] + 3.0)
+        need = np.abs(t[inb])[:, None] <= (r_exp[None, :] + 2.0)
         valid = np.all(fin | ~need, axis=0)
     c = np.nan_to_num(B, nan=0.0, copy=True)
     level = (_shading_level(c, t[inb], r_exp, valid, contrast, s)
@@ -744,12 +744,15 @@ def _finish(ctx: FrameContext, body: BodyModel, best: ProfileFit, tail, head, s,
     """Visibility, flags and the partly-visible refit shared by both paths."""
     L = body.length_px
 
-    def col_valid(s0: float) -> bool:
-        near = np.abs(s - s0) <= 3.0
+    def col_valid(s0: float, inward: float) -> bool:
+        # the end and 3 px of body behind it usable, and 1 px beyond it
+        x = inward * (s - s0)
+        near = (x >= -1.0) & (x <= 3.0)
         return bool(near.any() and valid[near].all()) and s[0] <= s0 <= s[-1]
 
-    tail_seen = col_valid(s_t)
-    head_seen = col_valid(s_h)
+    inward = 1.0 if s_h > s_t else -1.0
+    tail_seen = col_valid(s_t, inward)
+    head_seen = col_valid(s_h, -inward)
     vis = visible_fraction(ctx, tail, head)
     det = Detection(contrast=float(polarity * C), orientation_margin=float(margin))
     if vis < 0.999 or not (tail_seen and head_seen):
