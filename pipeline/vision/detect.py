@@ -188,10 +188,9 @@ def find_candidates(d: np.ndarray, origin: tuple[int, int], sigma: float, body: 
         pds = pol * ds
         mask = ((pds > lo) & (pds < hi)).astype(np.uint8)
         n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        for i in range(1, n):
+        big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= max(6.0, 0.08 * exp_area)) + 1
+        for i in big:
             area = stats[i, cv2.CC_STAT_AREA]
-            if area < max(6, 0.08 * exp_area):
-                continue
             x0, y0 = stats[i, cv2.CC_STAT_LEFT], stats[i, cv2.CC_STAT_TOP]
             bw, bh = stats[i, cv2.CC_STAT_WIDTH], stats[i, cv2.CC_STAT_HEIGHT]
             sub = (lab[y0:y0 + bh, x0:x0 + bw] == i).astype(np.uint8)
@@ -267,7 +266,7 @@ def sample_strip(src, origin: tuple[int, int], center: np.ndarray,
 
 def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: float,
              r_exp: np.ndarray | None = None, centroid: bool = True,
-             s: np.ndarray | None = None):
+             s: np.ndarray | None = None, cache: dict | None = None):
     """Width w(s) [px], centroid t_c(s) [px] and validity per strip column.
 
     Coverage is ``pol * d / C`` clipped to [0, 1]: opposite-polarity clutter
@@ -287,8 +286,17 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
         need = np.abs(t[inb])[:, None] <= (r_exp[None, :] + 2.0)
         valid = np.all(fin | ~need, axis=0)
     c = np.nan_to_num(B, nan=0.0, copy=True)
-    level = (_shading_level(c, t[inb], r_exp, valid, contrast, s)
-             if r_exp is not None else None)
+    if cache is not None and cache.get("level") is not None \
+            and cache["level"].shape == c.shape and cache["age"] < LEVEL_REUSE_FRAMES:
+        # consecutive frames: the body sits at the same place of the strip and
+        # its shading changes slowly; the level is re-measured every few frames
+        level = cache["level"]
+        cache["age"] += 1
+    else:
+        level = (_shading_level(c, t[inb], r_exp, valid, contrast, s)
+                 if r_exp is not None else None)
+        if cache is not None:
+            cache.update(level=level, age=0)
     if level is None:
         c *= np.float32(1.0 / contrast)
         c[c > BRIGHT_CLUTTER] = 0.0
@@ -313,6 +321,7 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
 
 
 BRIGHT_CLUTTER = 2.5  # coverage above this multiple of the body contrast is not body
+LEVEL_REUSE_FRAMES = 4  # tracking path: frames between two measurements of the shading
 
 
 def _shading_level(B: np.ndarray, tb: np.ndarray, r_exp: np.ndarray, valid: np.ndarray,
@@ -346,10 +355,13 @@ def _shading_level(B: np.ndarray, tb: np.ndarray, r_exp: np.ndarray, valid: np.n
     if s is not None and body_cols.sum() >= 10:
         from scipy.ndimage import median_filter
 
-        off = np.where(inner, B - level, np.nan)[:, body_cols]
+        inn = inner[:, body_cols]
+        cnt = inn.sum(axis=0)
         with np.errstate(all="ignore"):
-            g = np.nanmedian(off, axis=0)
-        ok = np.isfinite(g)
+            # mean of the inner pixels per column; the running median below
+            # removes columns spoilt by clutter
+            g = ((B - level)[:, body_cols] * inn).sum(axis=0) / cnt
+        ok = np.isfinite(g) & (cnt > 0)
         if ok.sum() >= 10:
             sg = s[body_cols][ok]
             gs = median_filter(g[ok], size=15, mode="nearest")
@@ -568,7 +580,7 @@ MID_STEP = 4  # column spacing [px] of the middle of the body in the tracking pa
 
 
 def _measure_fast(ctx: FrameContext, src, origin, sigma, c, e, polarity, C, s_half, band,
-                  t_half) -> Detection:
+                  t_half, cache: dict | None = None) -> Detection:
     """One strip, one fit: the tracking path when the axis is predicted to a pixel.
 
     The strip is sampled once around the predicted axis; the width profile is
@@ -596,7 +608,8 @@ def _measure_fast(ctx: FrameContext, src, origin, sigma, c, e, polarity, C, s_ha
     if polarity < 0:
         S = -S
     r_pred = _expected_radius(body, s, -0.5 * L, 1.0, False)
-    w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_pred, centroid=False, s=s)
+    w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_pred, centroid=False, s=s,
+                            cache=cache)
     fit = fit_profile(body, s, w, valid, False, False, init=(-0.5 * L, 1.0, 1.0), max_iter=2,
                       col_w=col_w)
     if fit is None:
@@ -620,7 +633,7 @@ def _measure_fast(ctx: FrameContext, src, origin, sigma, c, e, polarity, C, s_ha
 def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: float,
             center: np.ndarray, direction: np.ndarray, polarity: int,
             contrast: float | None, head_prior: np.ndarray | None,
-            fast: bool = False) -> Detection:
+            fast: bool = False, cache: dict | None = None) -> Detection:
     """Measure the body around an axis estimate (steps 3-4 of the module doc).
 
     ``src`` is the foreground ``d`` (float32, NaN where unusable) of a crop
@@ -646,7 +659,7 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
         # the prediction is good to a pixel or two: a tighter strip
         return _measure_fast(ctx, src, origin, sigma, c, e, polarity, C,
                              0.5 * L + 0.6 * body.r_max_px + 8.0, band,
-                             1.3 * body.r_max_px + 5.0)
+                             1.3 * body.r_max_px + 5.0, cache)
     # pass 1: intensity centroids put the axis within a fraction of a pixel
     for it in range(1 if fast else 2):
         S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +72,7 @@ class _Tracker:
     polarity: int | None = None
     contrast: float | None = None
     last: list | None = None  # [(frame, head_px, tail_px)] of the last good measurements
+    cache: dict = field(default_factory=dict)  # shading level reused between frames
 
     def predict(self, k: int):
         if not self.last:
@@ -97,7 +98,7 @@ class _Tracker:
             # next frame: one strip around the prediction; a longer gap: the
             # full measurement, seeded with the predicted axis
             det = measure(self.ctx, pair, (0, 0), sigma, (h + t) / 2.0, h - t, self.polarity,
-                          self.contrast, h, fast=near)
+                          self.contrast, h, fast=near, cache=self.cache)
             tried.append(det)
             if det.head_px is not None and self._plausible(det, pred):
                 return self._accept(k, det)
