@@ -5,7 +5,6 @@ See :mod:`pipeline.vision` for the API and the output columns.
 
 from __future__ import annotations
 
-import math
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -225,10 +224,9 @@ def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
     -------
     pandas.DataFrame
         Columns ``COLUMNS`` then ``EXTRA_COLUMNS``; ``df.attrs`` holds
-        ``frames_decoded``, ``frames_in_header``, ``fps_file``, ``warnings``.
+        ``frames_decoded``, ``frames_in_header``, ``fps_file``, ``every``,
+        ``medium``, ``warnings`` and ``timing_s``.
     """
-    import pandas as pd
-
     from pipeline.progress import Progress
 
     video_path = Path(video_path)
@@ -242,8 +240,7 @@ def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
         notes.append(msg)
         warnings.warn(msg, stacklevel=2)
     medium = medium or medium_of(camera)
-    shape = vehicle_shape(vehicle)
-    body = BodyModel(shape, camera.mm_per_px)
+    vehicle_shape(vehicle)  # a bad shape table fails before the video is decoded
 
     n_hdr = info.n_frames
     frame_bytes = max(info.width * info.height, 1)
