@@ -376,6 +376,11 @@ def derivative(t, state, p: Params, xp=NP):
     determinant is NaN; the integrator turns both into ModelError naming the
     time, the case and the state.
     """
+    if xp is NP and _fast_batch(p) and np.ndim(state[0]) == 1:
+        st = np.asarray(state, float)
+        out = np.empty_like(st)
+        aux = BatchRHS(p, st.shape[1])(st, out)
+        return tuple(out), aux[:3]
     x, y, th, u, w, om, xa = state
     s = xp.sin(th)
     c = xp.cos(th)
@@ -453,6 +458,225 @@ def derivative(t, state, p: Params, xp=NP):
     else:
         dxa = 0.0 * u
     return (dx, dy, om, du, dw, dom, dxa), (b - a, a, b)
+
+
+def _fast_batch(p: Params) -> bool:
+    hv = p.hydro
+    return hv.wetted == "geometric" and hv.viscous == "strip" and hv.added_mass
+
+
+class BatchRHS:
+    """:func:`derivative` on numpy arrays of N cases, written for speed.
+
+    The default model (geometric wetted length, strip viscous loads, added
+    masses on) is evaluated with as few numpy calls as its equations allow:
+    per-case constants are computed once here, the two table look-ups of an
+    evaluation (the tail-side end of the wetted part and the zero of the strip
+    normal velocity) share one panel search (:meth:`ImmersionTables.eval_pair`),
+    the two strip pieces are computed as one (2, N) block, and when every case
+    is nose down the wetted part ends at the tip, whose integrals are
+    constants. The 3x3 mass matrix is solved in closed form (its first row is
+    decoupled; the 2x2 block by Cramer's rule). Other model options go through
+    the generic :func:`derivative`. The arithmetic is that of the generic
+    code, reordered only where floating point gives the same result (tests
+    compare the two and the one-case path to round-off).
+
+    ``rhs(state, out)`` writes d(state)/dt of a (7, N) state into ``out``
+    (7, N) and returns aux = (wetted length, a, b, sin theta, cos theta).
+    """
+
+    TINY = 1e-9
+
+    def __init__(self, p: Params, n: int):
+        hv = p.hydro
+        self.p = p
+        self.n = n
+        self.fast = _fast_batch(p)
+        one = np.ones(n)
+        self.xcg = p.x_cg * one
+        self.x2cg = 2.0 * self.xcg
+        self.xcg2 = p.x_cg2 * one
+        self.kpi = p.kpi * one
+        self.m = p.m * one
+        self.j = p.j * one
+        self.g = p.g * one
+        self.ng = -self.g
+        self.mg = p.mg * one
+        self.ys = p.y_surface * one
+        rho = p.rho * one
+        self.kc = rho * hv.eta_cdc
+        rmax = p.tables.max_radius_m
+        # the product in the order of strip_viscous_loads: -0.5 rho cd0 pi rmax rmax
+        self.kax = -0.5 * rho * hv.cd0 * math.pi * rmax * rmax
+        tot = p.tables.total
+        self.tot_r2 = tot[:Q_R1_0, None].copy()            # int_0^L R^2 x^k, (3, 1)
+        self.tot_r1 = tot[Q_R1_0:, None].copy()            # int_0^L R x^k, (4, 1)
+        self.lat = p.tables.lateral_integral
+        self._lh = np.empty((2, n))
+
+    def __call__(self, st, out):
+        p = self.p
+        if not self.fast:
+            d, aux = derivative(0.0, st, p, NP)
+            for k in range(7):
+                out[k] = d[k]
+            return aux + (np.sin(st[2]), np.cos(st[2]))
+        L = p.length_m
+        y, th, u, w, om = st[1], st[2], st[3], st[4], st[5]
+        xcg = self.xcg
+        s = np.sin(th)
+        c = np.cos(th)
+        # kinematics (out[0], out[1] = dx/dt, dy/dt)
+        dx, dy = out[0], out[1]
+        np.multiply(u, c, out=dx)
+        dx += w * s
+        np.multiply(w, c, out=dy)
+        dy -= u * s
+        out[2] = om
+        # wetted interval [a, b] and the rates of its ends
+        down = float(s.min()) > self.TINY
+        if down:                                            # every case nose down: [x_c, L]
+            q = y - self.ys
+            q /= s
+            xc = q
+            xc += xcg
+            xc_dot = xc - xcg
+            xc_dot *= c
+            xc_dot *= om
+            np.subtract(dy, xc_dot, out=xc_dot)
+            xc_dot /= s
+            inside = (xc > 0.0) & (xc < L)
+            a = np.minimum(np.maximum(xc, 0.0), L)
+            da = np.where(inside, xc_dot, 0.0)
+            b = L
+        else:
+            a, b, da, db = wetted_interval(st, p, NP, s, c)
+        # zero of the strip normal velocity s(xi) = w - omega xi, clipped to [a, b]
+        if float(np.abs(om).min()) > 1e-12:
+            cs = w / om
+            cs += xcg
+            np.maximum(cs, a, out=cs)
+            np.minimum(cs, b, out=cs)
+        else:
+            cs = crossflow_split(a, b, xcg, w, om, NP)
+        fr2, r2a, f1 = p.tables.eval_pair(a, cs)
+        if down:
+            fb_r2, fb_r1 = self.tot_r2, self.tot_r1
+        else:
+            fb, r2b = p.tables.eval_rows(np.asarray(b, float), with_r2=True)
+            fb_r2, fb_r1 = fb[:Q_R1_0], fb[Q_R1_0:]
+        # Eq. 13 about the CG (erratum 7)
+        ii = fb_r2 - fr2
+        i0, i1, i2 = ii[0], ii[1], ii[2]
+        kpi = self.kpi
+        l22 = kpi * i0
+        l26 = i1 - xcg * i0
+        l26 *= kpi
+        l66 = i2 - self.x2cg * i1
+        l66 += self.xcg2 * i0
+        l66 *= kpi
+        # Eq. 14 (erratum 8)
+        xia = a - xcg
+        ga = kpi * r2a
+        ga *= da
+        if down:                                            # the tip end does not move
+            g1 = ga * xia
+            dl22 = -ga
+            dl26 = -g1
+            g1 *= xia
+            dl66 = np.negative(g1, out=g1)
+        else:
+            xib = b - xcg
+            gb = kpi * r2b * db
+            dl22 = gb - ga
+            dl26 = gb * xib - ga * xia
+            dl66 = gb * xib * xib - ga * xia * xia
+        # buoyancy and gravity on body axes (errata 4-5)
+        net = self.g * l22
+        np.subtract(self.mg, net, out=net)
+        fx = net * s
+        fy = net * c
+        np.negative(fy, out=fy)
+        mth = self.ng * c
+        mth *= l26
+        # strip viscous loads (strip_viscous_loads), both pieces as one (2, N) block
+        r = -om
+        s0 = w - r * xcg
+        k0 = s0 * s0
+        k1 = 2.0 * s0 * r
+        k2 = r * r
+        fa1, fc1 = f1[:, 0], f1[:, 1]
+        bb = np.empty_like(f1)
+        np.subtract(fc1, fa1, out=bb[:, 0])
+        np.subtract(fb_r1, fc1, out=bb[:, 1])
+        b0, b1, b2, b3 = bb[0], bb[1], bb[2], bb[3]
+        lh = self._lh
+        np.add(a, cs, out=lh[0])
+        np.add(cs, b, out=lh[1])
+        lh *= 0.5
+        lh *= r
+        lh += s0
+        sig = np.sign(lh, out=lh)
+        t0 = k0 * b0
+        t0 += k1 * b1
+        t0 += k2 * b2                                       # int R s^2 dxi per piece
+        t1 = k0 * b1
+        t1 += k1 * b2
+        t1 += k2 * b3
+        t1 -= xcg * t0                                      # int R s^2 xi dxi per piece
+        t0 *= sig
+        t1 *= sig
+        fsum = t0[0] + t0[1]
+        msum = t1[0] + t1[1]
+        kc = self.kc
+        fsum *= kc
+        fy -= fsum                                          # + F_y = -kc sum sig i0
+        msum *= kc
+        mth += msum                                         # + M = -M_ccw = kc sum sig i1
+        frac = fb_r1[0] - fa1[0]
+        frac /= self.lat
+        vx = self.kax * np.abs(u)
+        vx *= u
+        vx *= frac
+        fx += vx
+        # Kirchhoff terms (Eq. 12 with omega = -r, lambda_11 = 0)
+        p_y = l22 * w
+        p_y -= l26 * om
+        mo = self.m * om
+        rhs_u = mo * w
+        rhs_u += om * p_y
+        np.negative(rhs_u, out=rhs_u)
+        rhs_u += fx
+        rhs_w = mo * u
+        rhs_w -= dl22 * w
+        rhs_w += dl26 * om
+        rhs_w += fy
+        rhs_q = dl26 * w
+        rhs_q -= dl66 * om
+        rhs_q += u * p_y
+        rhs_q += mth
+        # closed-form solve: du = rhs_u / m; 2x2 block [m22 -l26; -l26 m33] by Cramer
+        m22 = self.m + l22
+        m33 = self.j + l66
+        det = m22 * m33
+        det -= l26 * l26
+        dmin = float(det.min())
+        if not dmin > 0:
+            nan = np.isnan(det)
+            if nan.any():
+                raise FloatingPointError("non-finite state or loads", int(np.argmax(nan)))
+            raise ZeroDivisionError("singular mass matrix", int(np.argmin(det)))
+        np.divide(rhs_u, self.m, out=out[3])
+        dw = out[4]
+        np.multiply(m33, rhs_w, out=dw)
+        dw += l26 * rhs_q
+        dw /= det
+        dom = out[5]
+        np.multiply(m22, rhs_q, out=dom)
+        dom += l26 * rhs_w
+        dom /= det
+        out[6] = 0.0
+        return (b - a, a, b, s, c)
 
 
 def table_viscous_loads(p: Params, fa, fb, u, w, xp=NP):

@@ -126,6 +126,7 @@ class ImmersionTables:
         # that maps a station to its panel without a bisection
         self._coef_rows = np.ascontiguousarray(coef.reshape(x.size - 1, 28).T)
         self._coef_rows_r1 = np.ascontiguousarray(coef[:, :, Q_R1_0:].reshape(x.size - 1, 16).T)
+        self._coef_rows_r2 = np.ascontiguousarray(coef[:, :, :Q_R1_0].reshape(x.size - 1, 12).T)
         self._r2_ends = (float(coef[0, 1, Q_R2_0]),
                          float(self.section_r2(np.array([self.length_m]))[0]))
         h_min = float(np.min(h))
@@ -191,6 +192,41 @@ class ImmersionTables:
             return f
         r2 = c[7 + Q_R2_0] + t * (2.0 * c[14 + Q_R2_0] + 3.0 * t * c[21 + Q_R2_0])
         return f, r2
+
+    def eval_pair(self, a: np.ndarray, c: np.ndarray):
+        """Batch look-up of the two stations one right-hand side needs.
+
+        a, c : 1-D arrays of N stations (clipped to [0, L] here). Returns
+        (f2 (3, N): int R^2 x^k, k = 0..2, at a; r2 (N,): R(a)^2;
+        f1 (4, 2, N): int R x^k, k = 0..3, at a ([:, 0]) and at c ([:, 1])).
+        One panel search serves both stations, and only the rows needed are
+        interpolated; the values are those of :meth:`eval_rows` (same Horner
+        steps on the same coefficients).
+        """
+        n = a.size
+        x = np.empty(2 * n)
+        np.maximum(a, 0.0, out=x[:n])
+        np.maximum(c, 0.0, out=x[n:])
+        np.minimum(x, self.length_m, out=x)
+        i = self._panel(x)
+        t = x - self.nodes[i]
+        g = np.take(self._coef_rows_r1, i, axis=1)        # (16, 2N)
+        f1 = g[12:16] * t                                 # Horner, in place
+        f1 += g[8:12]
+        f1 *= t
+        f1 += g[4:8]
+        f1 *= t
+        f1 += g[0:4]
+        ia, ta = i[:n], t[:n]
+        h = np.take(self._coef_rows_r2, ia, axis=1)       # (12, N)
+        f2 = h[9:12] * ta
+        f2 += h[6:9]
+        f2 *= ta
+        f2 += h[3:6]
+        f2 *= ta
+        f2 += h[0:3]
+        r2 = h[3] + ta * (2.0 * h[6] + 3.0 * ta * h[9])
+        return f2, r2, f1.reshape(4, 2, n)
 
     def _locate(self, x):
         x = np.clip(np.asarray(x, float), 0.0, self.length_m)

@@ -29,8 +29,8 @@ import numpy as np
 
 from pipeline.errors import ModelError
 from pipeline.model._backend import NP, PY
-from pipeline.model.dynamics import (Body, EntryState, HydroModel, derivative, make_params,
-                                     specific_force_g)
+from pipeline.model.dynamics import (G0, BatchRHS, Body, EntryState, HydroModel, derivative,
+                                     make_params, specific_force_g)
 
 COLUMNS = ("t_s", "x_m", "y_m", "theta_deg", "alpha_deg", "omega_degs", "u_ms", "w_ms",
            "immersed_m", "axial_g", "radial_g")
@@ -127,11 +127,23 @@ def _overturn_limits(hydro):
 
 def _event_values(state, aux, p, xp, lim):
     """Functions whose sign change marks an event (crossing upwards through 0),
-    and the overturn direction (+1 nose down / past the limit, -1 nose up)."""
+    and the overturn direction (+1 nose down / past the limit, -1 nose up).
+
+    All three are continuous functions of the state, so that the crossing can
+    be located inside a step: contact is the depth of the nose tip below the
+    surface; full immersion the depth of the higher end of the axis (tail or
+    nose tip; with ``wetted="axial"``, x_a - L), which reaches 0 exactly when
+    the wetted length reaches L (the wetted length itself is clipped at L and
+    would put the event on the end of the step).
+    """
     x, y, th, u, w, om, xa = state
-    y_nose = y - (p.length_m - p.x_cg) * xp.sin(th)
+    s = xp.sin(th)
+    y_nose = y - (p.length_m - p.x_cg) * s
     contact = p.y_surface - y_nose                          # >= 0: nose at/below surface
-    full = aux[0] - p.length_m * (1.0 - 1e-12)              # >= 0: fully wetted
+    if p.hydro.wetted == "axial":
+        full = xa - p.length_m                              # >= 0: x_a reached L
+    else:
+        full = p.y_surface - xp.maximum(y + p.x_cg * s, y_nose)   # >= 0: both ends wet
     if lim[0] == "alpha":
         al = xp.atan2(w, u)
         over = xp.abs(al) - lim[1]                          # >= 0: overturned
@@ -142,6 +154,66 @@ def _event_values(state, aux, p, xp, lim):
         over = xp.maximum(down, up)
         way = xp.where(down >= up, 1.0, -1.0)
     return (contact, full, over), way
+
+
+def _event_rates(state, deriv, length_m, x_cg, lim, wetted):
+    """Time derivatives of the three event functions of :func:`_event_values`
+    (numpy, any shape; x_cg broadcast against the state rows)."""
+    x, y, th, u, w, om, xa = (np.asarray(v, float) for v in state)
+    dy, dxa = np.asarray(deriv[1], float), np.asarray(deriv[6], float)
+    du, dw = np.asarray(deriv[3], float), np.asarray(deriv[4], float)
+    s, c = np.sin(th), np.cos(th)
+    lever = length_m - x_cg
+    d_nose = dy - lever * c * om                            # d y_nose / dt
+    d_contact = -d_nose
+    if wetted == "axial":
+        d_full = dxa
+    else:
+        tail_higher = y + x_cg * s >= y - lever * s
+        d_full = -np.where(tail_higher, dy + x_cg * c * om, d_nose)
+    if lim[0] == "alpha":
+        al = np.arctan2(w, u)
+        d_over = np.sign(al) * (u * dw - w * du) / (u * u + w * w)
+    else:
+        d_over = np.where(th - lim[2] >= lim[1] - th, om, -om)
+    return d_contact, d_full, d_over
+
+
+def _crossing_in_step(f0, f1, d0, d1, h):
+    """Offset [s] from the start of a step of length h at which an event
+    function crosses 0 upwards, given its values f0 < 0 <= f1 and its time
+    derivatives d0, d1 at the two ends (numpy arrays).
+
+    The root of the cubic Hermite interpolant (4th-order accurate in h, as
+    RK4), found by safeguarded Newton inside the bracket [0, 1] of the step;
+    the linear interpolation f0 / (f0 - f1) where that fails (non-finite
+    rates or no convergence).
+    """
+    f0, f1, d0, d1 = (np.atleast_1d(np.asarray(v, float)) for v in (f0, f1, d0, d1))
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        lin = np.clip(f0 / (f0 - f1), 0.0, 1.0)
+        m0, m1 = h * d0, h * d1
+        c2 = 3.0 * (f1 - f0) - 2.0 * m0 - m1
+        c3 = 2.0 * (f0 - f1) + m0 + m1
+        lo, hi = np.zeros_like(lin), np.ones_like(lin)
+        z = lin.copy()
+        for _ in range(30):
+            pz = f0 + z * (m0 + z * (c2 + z * c3))
+            neg = pz < 0.0
+            lo = np.where(neg, z, lo)
+            hi = np.where(neg, hi, z)
+            dp = m0 + z * (2.0 * c2 + 3.0 * z * c3)
+            zn = z - pz / dp
+            bad = ~((zn > lo) & (zn < hi))
+            zn = np.where(bad, 0.5 * (lo + hi), zn)
+            done = np.abs(zn - z) <= 1e-14
+            z = zn
+            if done.all():
+                break
+        scale = np.abs(f0) + np.abs(f1)
+        pz = f0 + z * (m0 + z * (c2 + z * c3))
+        ok = np.isfinite(z) & np.isfinite(pz) & (np.abs(pz) <= 1e-9 * scale)
+    return np.where(ok, z, lin) * h
 
 
 def _why(exc: Exception) -> str:
@@ -211,18 +283,22 @@ def simulate(body: Body, entry: EntryState, t_end_s: float = 0.15, dt_s: float =
             k3 = f(t + 0.5 * h, s3, p, PY)[0]
             s4 = [a + h * b for a, b in zip(st, k3)]
             k4 = f(t + h, s4, p, PY)[0]
+            st_prev = st
             st = [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
                   for a, b, c, d, e in zip(st, k1, k2, k3, k4)]
             t = (step + 1) * h
             if not math.isfinite(sum(st)):                # NaN or inf in any component
                 _fail(t, None, st, "non-finite state")
+            k1_prev = k1
             k1, aux = f(t, st, p, PY)
         except (ZeroDivisionError, FloatingPointError, ValueError, OverflowError) as exc:
             _fail(t, None, st, _why(exc))
         cur, wc = _event_values(st, aux, p, PY, lim)
         for i in range(3):
             if math.isnan(ev[i]) and cur[i] >= 0 > prev[i]:
-                ev[i] = t - h * cur[i] / (cur[i] - prev[i])
+                r0 = _event_rates(st_prev, k1_prev, p.length_m, p.x_cg, lim, hydro.wetted)
+                r1 = _event_rates(st, k1, p.length_m, p.x_cg, lim, hydro.wetted)
+                ev[i] = (t - h) + float(_crossing_in_step(prev[i], cur[i], r0[i], r1[i], h)[0])
                 if i == 2:
                     way = wc
         prev = cur
@@ -268,7 +344,7 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
     if not entries:
         raise ValueError("simulate_batch needs at least one entry state")
     n = _check_dt(t_end_s, dt_s, record_every)
-    p, st = make_params(bodies, entries, hydro, xp=NP)
+    p, st0 = make_params(bodies, entries, hydro, xp=NP)
     ncase = len(entries)
     if sensor_from_tail_m is None:
         sensor_xi = np.zeros(ncase)
@@ -276,67 +352,160 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
         sensor_xi = np.broadcast_to(np.asarray(sensor_from_tail_m, float), (ncase,)) - p.x_cg
     lim = _overturn_limits(hydro)
     h = float(dt_s)
+    h2, h6 = 0.5 * h, h / 6.0
     n_rec = len(range(0, n + 1, record_every)) + (0 if n % record_every == 0 else 1)
-    out = np.empty((13, ncase, n_rec))
+    # per record: x, y, theta, u, w, omega, du, dw, domega, wetted-from, wetted length;
+    # the output columns are derived from these once at the end
+    rec = np.empty((n_rec, 11, ncase))
     times = np.empty(n_rec)
     ev = np.full((3, ncase), np.nan)
+    way = np.full(ncase, np.nan)
+    rhs = BatchRHS(p, ncase)
+    st = np.array(st0, float)                                  # (7, N)
+    st_new = np.empty_like(st)
+    stage = np.empty_like(st)
+    acc = np.empty_like(st)
+    k1, k2, k3, k4 = (np.empty_like(st) for _ in range(4))
+    k1_new = np.empty_like(st)
     t = 0.0
-    st = np.array(st)                                          # (7, N)
 
-    def f(tt, s):
+    def f(tt, s_, out):
         try:
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-                d, a = derivative(tt, s, p, NP)
+                return rhs(s_, out)
         except (ZeroDivisionError, FloatingPointError) as exc:
             bad = int(exc.args[1]) if len(exc.args) > 1 else 0
-            _fail(tt, bad, s[:, bad], _why(exc))
-        return np.array(d), a
+            _fail(tt, bad, s_[:, bad], _why(exc))
 
-    k1, aux = f(t, st)
-    prev, w0 = _event_values(st, aux, p, NP, lim)
-    prev = np.array(prev)
+    # event functions (see _event_values), evaluated in place every step
+    xcg = rhs.xcg
+    lever = p.length_m - xcg
+    ys = rhs.ys
+    axial = hydro.wetted == "axial"
+
+    def events_into(state, aux, out, tmp):
+        y, th = state[1], state[2]
+        sn = aux[3]
+        np.multiply(lever, sn, out=tmp)
+        np.subtract(y, tmp, out=tmp)                           # y_nose
+        np.subtract(ys, tmp, out=out[0])
+        if axial:
+            np.subtract(state[6], p.length_m, out=out[1])
+        else:
+            yt = xcg * sn
+            yt += y                                            # y_tail
+            np.maximum(yt, tmp, out=yt)
+            np.subtract(ys, yt, out=out[1])
+        if lim[0] == "alpha":
+            np.abs(np.arctan2(state[4], state[3]), out=out[2])
+            out[2] -= lim[1]
+        else:
+            np.subtract(th, lim[2], out=out[2])
+            np.subtract(lim[1], th, out=tmp)
+            np.maximum(out[2], tmp, out=out[2])
+
+    prev = np.empty((3, ncase))
+    cur = np.empty((3, ncase))
+    tmp = np.empty(ncase)
+    aux = f(t, st, k1)
+    events_into(st, aux, prev, tmp)
     ev[prev >= 0] = 0.0
-    way = np.where(prev[2] >= 0, w0, np.nan)
+    if (prev[2] >= 0).any():
+        _, w0 = _event_values(st, aux, p, NP, lim)
+        way = np.where(prev[2] >= 0, w0, np.nan)
+    pending = np.isnan(ev)
+    hits = []                                                  # (event, cases, t0, f0, f1, d0, d1)
     j = 0
     for step in range(n + 1):
         if step % record_every == 0 or step == n:
             times[j] = t
-            out[:, :, j] = np.array(_records(st, k1, aux, p, sensor_xi, NP))
+            r = rec[j]
+            r[0:6] = st[0:6]
+            r[6:9] = k1[3:6]
+            r[9] = aux[1]
+            r[10] = aux[0]
             j += 1
         if step == n:
             break
-        k2 = f(t + 0.5 * h, st + 0.5 * h * k1)[0]
-        k3 = f(t + 0.5 * h, st + 0.5 * h * k2)[0]
-        k4 = f(t + h, st + h * k3)[0]
-        st = st + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        np.multiply(k1, h2, out=stage)
+        stage += st
+        f(t + h2, stage, k2)
+        np.multiply(k2, h2, out=stage)
+        stage += st
+        f(t + h2, stage, k3)
+        np.multiply(k3, h, out=stage)
+        stage += st
+        f(t + h, stage, k4)
+        # st + h/6 (k1 + 2 k2 + 2 k3 + k4), summed in that order
+        np.multiply(k2, 2.0, out=acc)
+        acc += k1
+        np.multiply(k3, 2.0, out=stage)
+        acc += stage
+        acc += k4
+        acc *= h6
+        np.add(st, acc, out=st_new)
         t = (step + 1) * h
-        finite = np.isfinite(st).all(axis=0)
-        if not finite.all():
+        if not math.isfinite(float(st_new.sum())):
+            finite = np.isfinite(st_new).all(axis=0)
             bad = int(np.argmin(finite))
-            _fail(t, bad, st[:, bad], "non-finite state")
-        k1, aux = f(t, st)
-        cur, wc = _event_values(st, aux, p, NP, lim)
-        cur = np.array(cur)
-        hit = np.isnan(ev) & (cur >= 0) & (prev < 0)
+            _fail(t, bad, st_new[:, bad], "non-finite state")
+        aux = f(t, st_new, k1_new)
+        events_into(st_new, aux, cur, tmp)
+        hit = cur >= 0
+        hit &= pending
         if hit.any():
-            with np.errstate(invalid="ignore", divide="ignore"):
-                te = t - h * cur / (cur - prev)
-            ev[hit] = te[hit]
-            way = np.where(hit[2], wc, way)
-        prev = cur
-    cols = {}
-    names = ("x_m", "y_m", "theta", "alpha", "omega", "u_ms", "w_ms", "immersed_m",
-             "axial_g", "radial_g", "vx_ms", "vy_ms", "wetted_from_m")
-    for name, row in zip(names, out):
-        if name in ("theta", "alpha"):
-            cols[name + "_deg"] = np.degrees(row)
-        elif name == "omega":
-            cols["omega_degs"] = np.degrees(row)
-        else:
-            cols[name] = row
-    events = {k: ev[i].copy() for i, k in enumerate(EVENTS[:3])}
+            hit &= prev < 0
+            for i in np.flatnonzero(hit.any(axis=1)):
+                idx = np.flatnonzero(hit[i])
+                if idx.size == 0:
+                    continue
+                d0 = _event_rates(st[:, idx], k1[:, idx], p.length_m, xcg[idx], lim,
+                                  hydro.wetted)[i]
+                d1 = _event_rates(st_new[:, idx], k1_new[:, idx], p.length_m, xcg[idx], lim,
+                                  hydro.wetted)[i]
+                hits.append((i, idx, t - h, prev[i, idx], cur[i, idx], d0, d1))
+                pending[i, idx] = False
+                ev[i, idx] = t                                 # refined below
+                if i == 2:
+                    _, wc = _event_values(st_new[:, idx], [a[idx] for a in aux[:2]],
+                                          _subset_params(p, idx), NP, lim)
+                    way[idx] = wc
+        st, st_new = st_new, st
+        k1, k1_new = k1_new, k1
+        prev, cur = cur, prev
+    if hits:
+        i_all = np.concatenate([np.full(x[1].size, x[0]) for x in hits])
+        c_all = np.concatenate([x[1] for x in hits])
+        t0 = np.concatenate([np.full(x[1].size, x[2]) for x in hits])
+        parts = [np.concatenate([x[q] for x in hits]) for q in (3, 4, 5, 6)]
+        ev[i_all, c_all] = t0 + _crossing_in_step(*parts, h)
+    cols = _batch_columns(rec, p, sensor_xi)
+    events = {k_: ev[i].copy() for i, k_ in enumerate(EVENTS[:3])}
     events["t_end_s"] = np.full(ncase, t)
     events["overturn_dir"] = way
     meta = {"dt_s": h, "t_end_s": t, "wetted": hydro.wetted, "viscous": hydro.viscous,
             "y_surface_m": np.asarray(p.y_surface)}
     return BatchResult(times, cols, events, meta)
+
+
+def _subset_params(p, idx):
+    """The per-case numbers :func:`_event_values` needs, for the cases idx."""
+    from dataclasses import replace as _replace
+
+    return _replace(p, x_cg=np.asarray(p.x_cg)[idx], y_surface=np.asarray(p.y_surface)[idx],
+                    m=np.asarray(p.m)[idx], j=np.asarray(p.j)[idx],
+                    rho=np.asarray(p.rho)[idx], g=np.asarray(p.g)[idx])
+
+
+def _batch_columns(rec, p, sensor_xi):
+    """The output columns, (N, n_records) each, from the records (n_records, 11, N)."""
+    x, y, th, u, w, om, du, dw, dom, a, wet = (rec[:, q] for q in range(11))
+    s, c = np.sin(th), np.cos(th)
+    # specific_force_g, on all records at once
+    ax = (du + om * w - om * om * sensor_xi - p.g * s) / G0
+    ay = (dw - om * u - dom * sensor_xi + p.g * c) / G0
+    rows = {"x_m": x, "y_m": y, "theta_deg": np.degrees(th),
+            "alpha_deg": np.degrees(np.arctan2(w, u)), "omega_degs": np.degrees(om),
+            "u_ms": u, "w_ms": w, "immersed_m": wet, "axial_g": ax, "radial_g": ay,
+            "vx_ms": u * c + w * s, "vy_ms": -(-u * s + w * c), "wetted_from_m": a}
+    return {name: np.ascontiguousarray(v.T) for name, v in rows.items()}
