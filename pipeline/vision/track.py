@@ -278,17 +278,16 @@ def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
 
         def frames():
             if single_pass:
-                yield from sorted(kept.items())
-                kept.clear()
+                for k in sorted(kept):
+                    yield k, kept.pop(k)  # frees each frame once measured
             else:
                 r2 = FrameReader(video_path, lambda k: (bar.update() or True) and k % every == 0)
                 yield from r2
 
         over = (_OverlaySink(overlay, camera, vehicle.cg_from_tail_m / vehicle.length_m)
                 if overlay is not None else None)
-        src = list(frames()) if (single_pass and over is None) else frames()
-        df = track_frames(src, bg, camera, vehicle, medium=medium, sink=over, progress=bar)
-        del src
+        df = track_frames(frames(), bg, camera, vehicle, medium=medium, sink=over,
+                          progress=bar)
         t_end = time.perf_counter()
     found = (df["ok"] == 1) | (df["reason"] == "partly_visible")
     if not found.any():
@@ -316,9 +315,6 @@ def track_frames(frames, background: np.ndarray, camera: Camera, vehicle: Vehicl
     h, w = background.shape
     ctx = FrameContext(body, (h, w), usable_rows(camera, h, medium))
     fore = _Foreground(background, ctx.usable_rows, reduction_factor(body))
-    if sink is None and isinstance(frames, list) and len(frames) >= 2 * PARALLEL_MIN_FRAMES:
-        dets = _track_parallel(frames, ctx, fore, progress)
-        return _table(dets, camera, vehicle, body)
     tracker = _Tracker(ctx)
     dets: list[tuple[int, Detection]] = []
     try:
@@ -339,40 +335,6 @@ def track_frames(frames, background: np.ndarray, camera: Camera, vehicle: Vehicl
             sink.abort()
         raise
     return _table(dets, camera, vehicle, body)
-
-
-PARALLEL_MIN_FRAMES = 100  # frames per worker below which one thread does it all
-
-
-def _track_parallel(frames: list, ctx: FrameContext, fore: "_Foreground", progress):
-    """Track two halves of an in-memory frame list in two threads.
-
-    OpenCV and most of NumPy's array work release the GIL, so the halves
-    overlap on a machine with two cores. Each half starts without a
-    prediction (a full search on its first frame); the results are the same
-    as one pass except for that first frame of the second half.
-    """
-    from concurrent.futures import ThreadPoolExecutor
-
-    shape = fore.bg.shape
-    for k, img in frames:
-        if img.shape != shape:
-            raise InputError(f"frame {k}: size {img.shape} differs from the first frames {shape}")
-    half = len(frames) // 2
-    chunks = [frames[:half], frames[half:]]
-
-    def run(chunk):
-        tracker = _Tracker(ctx)
-        out = []
-        for k, img in chunk:
-            out.append((k, tracker.step(k, img, fore.bind(img))))
-            if progress is not None:
-                progress.update()
-        return out
-
-    with ThreadPoolExecutor(max_workers=2) as ex:
-        parts = list(ex.map(run, chunks))
-    return parts[0] + parts[1]
 
 
 def px_to_mm(camera: Camera, uv: np.ndarray) -> np.ndarray:
