@@ -331,7 +331,7 @@ def _caseset_from_model(res, a0, w0, names) -> CaseSet:
     x = np.asarray(res.columns["x_m"], float)
     alpha = np.asarray(res.columns["alpha_deg"], float)
     t_full = np.asarray(res.events["t_full_s"], float).copy()
-    if "wetted_from_m" in res.columns:
+    if not res.meta.get("events_in_step") and "wetted_from_m" in res.columns:
         t_full = full_immersion_time(t, np.asarray(res.columns["wetted_from_m"], float), t_full)
     # alpha at the (interpolated) full-immersion time, linear between records:
     # continuous in the initial conditions, which the Eq. 26 searches need
@@ -353,15 +353,18 @@ def full_immersion_time(t_s: np.ndarray, wetted_from_m: np.ndarray,
                         t_full_s: np.ndarray) -> np.ndarray:
     """Full-immersion time [s] located inside the step, from the wetted interval.
 
+    The dynamics model locates its ``t_full_s`` inside the step itself (its
+    results carry ``meta["events_in_step"]``), and :func:`simulate_cases` uses
+    that time as it is. This fallback is for results whose full-immersion time
+    is a record time (a model that only interpolates the clipped wetted
+    length): used as is, the objective of Eq. 26 would jump by the change of
+    alpha over one step whenever the event moves to the next step.
+
     ``wetted_from_m`` (N, n_t) is the tail-side end of the wetted part [m from
     the tail]; it falls almost linearly to 0 and is held at 0 once the body is
-    under water. Because it is clipped there, interpolating across the step
-    that reaches 0 puts the event on the record at the end of that step (the
-    model's ``t_full_s`` is such a record time); the objective of Eq. 26 would
-    then jump by the change of alpha over one step whenever the event moves to
-    the next step. Here the crossing is extrapolated linearly from the last two
-    records before it, clamped to that step. Cases the model reports as never
-    fully immersed (NaN) stay NaN; records must be every step.
+    under water. The crossing is extrapolated linearly from the last two
+    records before it, clamped to that step. Cases reported as never fully
+    immersed (NaN) stay NaN; records must be every step.
     """
     t = np.asarray(t_s, float)
     wf = np.atleast_2d(np.asarray(wetted_from_m, float))

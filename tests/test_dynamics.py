@@ -222,3 +222,28 @@ def test_table_loads_continuous_at_full_immersion():
     frac = (fb[3] - p.tables.eval_scalar(1.0)[3]) / fb[3]
     assert half[1] == pytest.approx(frac * full[1], rel=1e-9)
     assert abs(half[2] - frac * full[2]) > 0.05 * abs(full[2])
+
+
+def test_batch_kernel_branches_agree_with_the_scalar_path():
+    # the batch right-hand side has shortcuts (every case nose down; no case at zero
+    # pitch rate); a batch with nose-up cases, a horizontal axis and zero rates takes
+    # the general branches, and every case must still equal the one-case path
+    # (tolerance: round-off, 1e-12 as above)
+    from pipeline.model.dynamics import BatchRHS
+    body = Body(**PAPER)
+    rng = np.random.default_rng(11)
+    entries = [EntryState.from_degrees(rng.uniform(5, 30), th, rng.uniform(-30, 30), om,
+                                       nose_height_m=rng.uniform(-2.5, 0.2))
+               for th, om in ((60.0, 20.0), (-30.0, 0.0), (0.0, 10.0), (120.0, -40.0),
+                              (200.0, 0.0), (45.0, 0.0))]
+    pn, stn = make_params(body, entries, HydroModel(), NP)
+    stn = np.array(stn)
+    for sub in (slice(None), slice(0, 1), slice(3, 4)):
+        st = np.ascontiguousarray(stn[:, sub])
+        p_sub, _ = make_params(body, entries[sub], HydroModel(), NP)
+        out = np.empty_like(st)
+        BatchRHS(p_sub, st.shape[1])(st, out)
+        for i, e in enumerate(entries[sub]):
+            p1, _ = make_params(body, e, HydroModel(), PY)
+            d1, _ = derivative(0.0, list(map(float, st[:, i])), p1, PY)
+            assert np.allclose(d1, out[:, i], rtol=1e-12, atol=1e-12), (sub, i)

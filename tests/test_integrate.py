@@ -152,3 +152,48 @@ def test_singular_mass_matrix_fails_loudly(monkeypatch):
         simulate(BODY, e, t_end_s=0.01, dt_s=1e-3)
     with pytest.raises(ModelError, match="singular mass matrix"):
         simulate_batch(BODY, [e, e], t_end_s=0.01, dt_s=1e-3)
+
+
+def test_full_immersion_time_of_a_ballistic_entry_is_exact_inside_the_step():
+    # oracle: with a vanishing water density the body flies a parabola at constant
+    # slope; the tail (2 sin 60 deg above the surface at first contact) goes under at
+    # the root of L sin(theta) = vy t + g t^2 / 2. The event function is quadratic in
+    # t, which the cubic Hermite crossing reproduces to round-off (tolerance 1e-11 s;
+    # a linear interpolation is off by ~1e-5 s at this step, the end of the step by
+    # up to 1e-2 s).
+    body = Body(**PAPER, water_density_kgm3=1e-9)
+    e = EntryState.from_degrees(20.0, 60.0, 0.0, 0.0)
+    g = body.g_ms2
+    t_exact = (-e.vy_ms + math.sqrt(e.vy_ms ** 2 + 2 * g * 2.0 * math.sin(e.theta_rad))) / g
+    r = simulate(body, e, t_end_s=0.2, dt_s=1e-2)
+    b = simulate_batch(body, [e, e], t_end_s=0.2, dt_s=1e-2)
+    assert r.events["t_full_s"] == pytest.approx(t_exact, abs=1e-11)
+    assert b.events["t_full_s"] == pytest.approx([t_exact, t_exact], abs=1e-11)
+
+
+def test_full_immersion_time_converges_with_the_step():
+    # oracle: the same event at dt = 1e-5 s. Measured errors: 4.0e-8 s at dt = 2e-3 s,
+    # 6.3e-9 s at 1e-3 s, 1.5e-10 s at 1e-4 s; bound 1e-7 s, 1e-8 s and 1e-9 s. An
+    # event snapped to the end of its step would be off by up to dt.
+    ref = simulate(BODY, ENTRY, t_end_s=0.1, dt_s=1e-5, record_every=100).events["t_full_s"]
+    assert 0.08 < ref < 0.1
+    for dt, tol in ((2e-3, 1e-7), (1e-3, 1e-8), (1e-4, 1e-9)):
+        assert simulate(BODY, ENTRY, t_end_s=0.1, dt_s=dt).events["t_full_s"] == \
+            pytest.approx(ref, abs=tol), dt
+
+
+@pytest.mark.parametrize("wetted", ["geometric", "axial"])
+def test_events_do_not_depend_on_the_recording_interval(wetted):
+    # events are tracked at every step: keeping every 7th step changes no event time
+    hydro = HydroModel(wetted=wetted)
+    entries = [ENTRY, EntryState.from_degrees(20.0, 60.0, 20.0, 0.0)]
+    a = simulate_batch(BODY, entries, t_end_s=0.2, dt_s=1e-3, hydro=hydro)
+    b = simulate_batch(BODY, entries, t_end_s=0.2, dt_s=1e-3, hydro=hydro, record_every=7)
+    s = simulate(BODY, entries[1], t_end_s=0.2, dt_s=1e-3, hydro=hydro, record_every=7)
+    assert np.isfinite(a.events["t_full_s"]).all() and a.overturned[1]
+    for k in ("t_contact_s", "t_full_s", "t_overturn_s"):
+        np.testing.assert_array_equal(a.events[k], b.events[k])
+        assert s.events[k] == pytest.approx(a.events[k][1], abs=1e-12), k
+    # and the full-immersion event lies strictly inside a step, not on a record
+    t_full = a.events["t_full_s"]
+    assert np.all(np.abs(t_full / 1e-3 - np.round(t_full / 1e-3)) > 1e-6)

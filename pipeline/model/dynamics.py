@@ -317,7 +317,7 @@ def wetted_interval(state, p: Params, xp=NP, sin_th=None, cos_th=None):
     xc_dot = (ydot - (xc - p.x_cg) * c * om) / s_safe
     inside = (xc > 0.0) & (xc < L) if xp is NP else (0.0 < xc < L)
     xcc = xp.clip(xc, 0.0, L)
-    down = s > 0
+    down = s_safe > 0                 # as the one-case path: sin theta = 0 counts as nose down
     a = xp.where(down, xcc, 0.0)
     b = xp.where(down, L, xcc)
     rate = xp.where(inside, xc_dot, 0.0)

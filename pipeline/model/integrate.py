@@ -14,8 +14,12 @@ events, tracked per case:
   NaN without overturn;
 - ``t_end_s``: the end time actually reached.
 
-Event times are interpolated linearly inside the step; NaN when the event
-does not happen. Integration fails loudly (:class:`pipeline.errors.ModelError`)
+Event times are located inside the step: each event function is continuous
+in the state (``_event_values``), and its crossing is the root of the cubic
+Hermite interpolant of its values and rates at the two ends of the step
+(``_crossing_in_step``); NaN when the event does not happen. ``meta
+["events_in_step"]`` says so. Events are tracked at every step, whatever
+``record_every``. Integration fails loudly (:class:`pipeline.errors.ModelError`)
 on a non-finite state or a singular mass matrix, naming the time, the case
 and the state.
 """
@@ -316,7 +320,7 @@ def simulate(body: Body, entry: EntryState, t_end_s: float = 0.15, dt_s: float =
     events = {k: float(v) for k, v in zip(EVENTS, ev + [t])}
     events["overturn_dir"] = float(way)
     meta = {"dt_s": h, "t_end_s": t, "wetted": hydro.wetted, "viscous": hydro.viscous,
-            "y_surface_m": p.y_surface}
+            "y_surface_m": p.y_surface, "events_in_step": True}
     return SimResult(cols, events, meta)
 
 
@@ -484,7 +488,7 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
     events["t_end_s"] = np.full(ncase, t)
     events["overturn_dir"] = way
     meta = {"dt_s": h, "t_end_s": t, "wetted": hydro.wetted, "viscous": hydro.viscous,
-            "y_surface_m": np.asarray(p.y_surface)}
+            "y_surface_m": np.asarray(p.y_surface), "events_in_step": True}
     return BatchResult(times, cols, events, meta)
 
 
