@@ -791,6 +791,8 @@ def _finish(ctx: FrameContext, body: BodyModel, best: ProfileFit, tail, head, s,
     det.fit_rms = float(best.rms / (2.0 * body.r_max_px))
     if det.reason == "partly_visible":
         det.ok = False
+        if det.fit_rms > ctx.min_fit_quality:
+            det.reason = "poor_fit"   # measured, but the profile does not fit: unreliable
     elif det.fit_rms > ctx.min_fit_quality or not 0.6 < best.amp < 1.6:
         det.reason = "poor_fit"
     elif abs(best.scale - 1.0) > 0.05:

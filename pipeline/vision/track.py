@@ -289,7 +289,9 @@ def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
         df = track_frames(frames(), bg, camera, vehicle, medium=medium, sink=over,
                           progress=bar)
         t_end = time.perf_counter()
-    found = (df["ok"] == 1) | (df["reason"] == "partly_visible")
+    # a body counts as found where something body-like was measured, even
+    # poorly (rows flagged poor_fit are kept, with their reason)
+    found = np.isfinite(df["head_x_mm"].to_numpy(float))
     if not found.any():
         raise InputError(f"{video_path}: no body found in any of the {len(df)} sampled frames")
     df.attrs.update(frames_decoded=int(n_dec), frames_in_header=int(n_hdr),
