@@ -20,8 +20,10 @@ Library API
     (configured fps), ``frame`` counts decoded frames from 0.
     ``ok = 1`` when the whole body was in usable view and measured; otherwise
     ``reason`` says why (``partly_visible``, ``no_end_visible``,
-    ``not_found``, ``poor_fit``, ``length_mismatch``, ``orientation_unsure``)
-    and the numbers are given where one end could still be measured.
+    ``not_found``, ``no_contrast``, ``poor_fit``, ``length_mismatch``,
+    ``orientation_unsure``); numbers are given where one end could still be
+    measured (``partly_visible``) and, flagged ``poor_fit``, where the width
+    profile did not fit (do not use those).
     ``df.attrs``: ``frames_decoded``, ``frames_in_header``, ``fps_file``,
     ``every``, ``medium``, ``warnings`` (fps disagreement, truncation).
 ``track_frames(frames, background, camera, vehicle)``

@@ -16,12 +16,14 @@ Pipeline for one frame (all in image pixels, ``u`` column, ``v`` row):
    whose angle conventions changed between OpenCV versions) and against the
    predicted position. Bubbles, splash and the launcher are rejected because
    their size, width or elongation does not match.
-3. **Strip.** The image is resampled (bilinear) on a grid aligned with the
-   axis estimate: column ``s`` along the axis, row ``t`` across it. For each
-   column the coverage-weighted width ``w(s) = sum_t d / C`` (``C`` the body's
-   contrast) and the centroid ``t_c(s)`` are computed; a weighted line fit of
-   ``t_c`` corrects the axis (offset and angle), and the strip is resampled.
-4. **Ends.** ``w(s)`` is fitted by the known width profile ``2 R(x)`` of the
+3. **Strip.** Frame and background are resampled (bilinear) on a grid
+   aligned with the axis estimate: column ``s`` along the axis, row ``t``
+   across it. Intensity centroids, then the midpoints of the two silhouette
+   edges (independent of the body's shading) correct the axis.
+4. **Ends.** The coverage-weighted width ``w(s)`` (foreground divided by the
+   level of a fully covered pixel: the body's cross-shading measured on its
+   cylinder as a function of ``t / r(s)``, plus a smoothed offset drifting
+   along the body) is fitted by the known width profile ``2 R(x)`` of the
    vehicle, blurred by a small point-spread function, with three parameters:
    the tail station, a scale (the length in pixels) and an amplitude. Both
    orientations are fitted; the nose (ogive, pointed) and the stern (flat
@@ -30,6 +32,11 @@ Pipeline for one frame (all in image pixels, ``u`` column, ``v`` row):
    frame decides. With one end out of view the scale is fixed to the known
    length (only the visible end is measured; the other follows from the
    length); with no end in view nothing is measured.
+5. **Tracking path.** Between consecutive frames the ends predicted from the
+   last two measurements seed a single strip and a single fit
+   (:func:`_measure_fast`); the result is accepted only when both ends lie
+   within a quarter length of the prediction, so a head/tail swap cannot
+   pass, and otherwise the full search runs.
 """
 
 from __future__ import annotations
