@@ -272,3 +272,25 @@ def test_end_to_end_on_a_synthetic_run(tmp_path, scenario, seed):
     assert np.sqrt(np.mean(et[full] ** 2)) < 1.0
     assert np.sqrt(np.mean(es[full] ** 2)) < 0.3
     assert df["ok"][full].mean() >= 0.98
+
+
+def test_read_frame_and_draw_a_track_row(run_dir, tmp_path):
+    # oracle: the frame list written into the video (frame k holds the pose of k)
+    from pipeline.errors import InputError
+    from pipeline.vision import draw_track_row, read_frame
+
+    d, heads = run_dir
+    out = tmp_path / "t.csv"
+    assert track(d / "onshore.mp4", "--run", d / "run.toml", "--camera", "onshore", "--out", out,
+                 "--quiet").returncode == 0
+    row = pd.read_csv(out).iloc[3]
+    img = read_frame(d / "onshore.mp4", int(row["frame"]))
+    assert img.shape == (SIZE[0], SIZE[1], 3)
+    frames, _ = _frames(N_FRAMES, True)
+    # the decoded frame is the written one (mp4v: within a few grey levels)
+    assert np.mean(np.abs(img[:, :, 1].astype(float) - frames[int(row["frame"])])) < 3.0
+    drawn = draw_track_row(img, row, cg_fraction=0.54)
+    hu, hv = int(round(row["head_u_px"])), int(round(row["head_v_px"]))
+    assert tuple(drawn[hv, hu]) == (0, 0, 255)        # red head marker at the head
+    with pytest.raises(InputError, match="only 30 frames decode"):
+        read_frame(d / "onshore.mp4", 99)

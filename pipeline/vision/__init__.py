@@ -33,6 +33,9 @@ Library API
     Draw axis, head (red), tail (blue) and CG (yellow) on a frame (BGR copy);
     ``row`` is a row of the track table. The report uses it for one frame
     per camera.
+``read_frame(video_path, index, gray=False)``
+    Frame ``index`` counted from the start of the file (no seeking), to draw
+    a row of ``track.csv`` on the very frame it was measured on.
 
 Method: :mod:`pipeline.vision.background` (temporal median background,
 noise from the frame itself), :mod:`pipeline.vision.detect` (candidates,
@@ -42,6 +45,7 @@ axis, sub-pixel ends from the width profile), :mod:`pipeline.vision.video`
 
 from pipeline.vision.overlay import draw_detection, draw_track_row
 from pipeline.vision.track import COLUMNS, EXTRA_COLUMNS, track_frames, track_video
+from pipeline.vision.video import read_frame
 
-__all__ = ["COLUMNS", "EXTRA_COLUMNS", "draw_detection", "draw_track_row", "track_frames",
-           "track_video"]
+__all__ = ["COLUMNS", "EXTRA_COLUMNS", "draw_detection", "draw_track_row", "read_frame",
+           "track_frames", "track_video"]

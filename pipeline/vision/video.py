@@ -119,3 +119,18 @@ def count_frames(path: str | Path) -> int:
     for _ in r:
         pass
     return r.decoded
+
+
+def read_frame(path: str | Path, index: int, gray: bool = False) -> np.ndarray:
+    """Frame ``index`` of ``path`` (counting decoded frames from 0; no seeking).
+
+    BGR uint8 by default, grey with ``gray``. Raises :class:`InputError` when
+    the file has fewer frames.
+    """
+    if index < 0:
+        raise InputError(f"{path}: frame index must be >= 0, got {index}")
+    reader = FrameReader(path, lambda k: k == index, gray=gray)
+    for k, img in reader:
+        if k == index:
+            return img
+    raise InputError(f"{path}: frame {index} requested, only {reader.decoded} frames decode")
