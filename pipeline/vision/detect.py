@@ -622,12 +622,14 @@ def _measure_fast(ctx: FrameContext, src, origin, sigma, c, e, polarity, C, s_ha
     if fit is None:
         return Detection(reason="not_found")
     r_exp = _expected_radius(body, s, fit.s_tail, fit.scale, False)
-    mid, strength = _edge_midpoints(S, t, r_exp)
-    sel = valid & (r_exp > 3.0) & (strength > 0)
+    # every other column is plenty for a straight centre line
+    k2 = slice(None, None, 2)
+    mid, strength = _edge_midpoints(S[:, k2], t, r_exp[k2])
+    sel = valid[k2] & (r_exp[k2] > 3.0) & (strength > 0)
     if sel.sum() < 5:
         return Detection(reason="not_found")
-    sw = strength if col_w is None else strength * col_w
-    a, b = _line_fit(s[sel], mid[sel], sw[sel])
+    sw = strength if col_w is None else strength * col_w[k2]
+    a, b = _line_fit(s[k2][sel], mid[sel], sw[sel])
     n = np.array([-e[1], e[0]])
     s_t = fit.s_tail
     s_h = fit.s_tail + fit.scale * L
@@ -666,7 +668,7 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
         # the prediction is good to a pixel or two: a tighter strip
         return _measure_fast(ctx, src, origin, sigma, c, e, polarity, C,
                              0.5 * L + 0.6 * body.r_max_px + 8.0, band,
-                             1.3 * body.r_max_px + 5.0, cache)
+                             band + 1.0, cache)
     # pass 1: intensity centroids put the axis within a fraction of a pixel
     for it in range(1 if fast else 2):
         S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
