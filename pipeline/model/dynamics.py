@@ -504,6 +504,7 @@ class BatchRHS:
         self.mg = p.mg * one
         self.ys = p.y_surface * one
         rho = p.rho * one
+        self.rho = rho
         self.kc = rho * hv.eta_cdc
         rmax = p.tables.max_radius_m
         # the product in the order of strip_viscous_loads: -0.5 rho cd0 pi rmax rmax
@@ -512,7 +513,6 @@ class BatchRHS:
         self.tot_r2 = tot[:Q_R1_0, None].copy()            # int_0^L R^2 x^k, (3, 1)
         self.tot_r1 = tot[Q_R1_0:, None].copy()            # int_0^L R x^k, (4, 1)
         self.lat = p.tables.lateral_integral
-        self._lh = np.empty((2, n))
 
     def __call__(self, st, out):
         p = self.p
@@ -559,11 +559,17 @@ class BatchRHS:
             np.minimum(cs, b, out=cs)
         else:
             cs = crossflow_split(a, b, xcg, w, om, NP)
-        fr2, r2a, f1 = p.tables.eval_pair(a, cs)
+        # cases whose strip normal velocity changes sign inside the wetted part
+        split = cs > a
+        split &= cs < b
+        k_ = np.flatnonzero(split)
+        tables = p.tables
+        fa, r2a, fc = tables.eval_rows_and(a, cs[k_])
+        fr2, fa1 = fa[:Q_R1_0], fa[Q_R1_0:]
         if down:
             fb_r2, fb_r1 = self.tot_r2, self.tot_r1
         else:
-            fb, r2b = p.tables.eval_rows(np.asarray(b, float), with_r2=True)
+            fb, r2b = tables.eval_rows(np.asarray(b, float), with_r2=True)
             fb_r2, fb_r1 = fb[:Q_R1_0], fb[Q_R1_0:]
         # Eq. 13 about the CG (erratum 7)
         ii = fb_r2 - fr2
@@ -599,40 +605,64 @@ class BatchRHS:
         np.negative(fy, out=fy)
         mth = self.ng * c
         mth *= l26
-        # strip viscous loads (strip_viscous_loads), both pieces as one (2, N) block
+        # strip viscous loads (strip_viscous_loads): one piece [a, b] where the strip
+        # normal velocity keeps its sign; the cases where it changes sign inside the
+        # wetted part (usually few) are redone on two pieces by strip_viscous_loads
         r = -om
         s0 = w - r * xcg
         k0 = s0 * s0
         k1 = 2.0 * s0 * r
         k2 = r * r
-        fa1, fc1 = f1[:, 0], f1[:, 1]
-        bb = np.empty_like(f1)
-        np.subtract(fc1, fa1, out=bb[:, 0])
-        np.subtract(fb_r1, fc1, out=bb[:, 1])
+        bb = fb_r1 - fa1
         b0, b1, b2, b3 = bb[0], bb[1], bb[2], bb[3]
-        lh = self._lh
-        np.add(a, cs, out=lh[0])
-        np.add(cs, b, out=lh[1])
-        lh *= 0.5
-        lh *= r
-        lh += s0
-        sig = np.sign(lh, out=lh)
+        sig = a + b
+        sig *= 0.5
+        sig *= r
+        sig += s0
+        np.sign(sig, out=sig)
         t0 = k0 * b0
         t0 += k1 * b1
-        t0 += k2 * b2                                       # int R s^2 dxi per piece
+        t0 += k2 * b2                                       # int R s^2 dxi
         t1 = k0 * b1
         t1 += k1 * b2
         t1 += k2 * b3
-        t1 -= xcg * t0                                      # int R s^2 xi dxi per piece
+        t1 -= xcg * t0                                      # int R s^2 xi dxi
         t0 *= sig
         t1 *= sig
-        fsum = t0[0] + t0[1]
-        msum = t1[0] + t1[1]
         kc = self.kc
-        fsum *= kc
-        fy -= fsum                                          # + F_y = -kc sum sig i0
-        msum *= kc
-        mth += msum                                         # + M = -M_ccw = kc sum sig i1
+        t0 *= kc
+        vy = np.negative(t0, out=t0)                        # F_y = -kc sig i0
+        vm = t1
+        vm *= kc                                            # M = -M_ccw = kc sig i1
+        if k_.size:                                         # two pieces, [a, c] and [c, b]
+            ck = cs[k_]
+            fck = fc[Q_R1_0:]
+            fbk = fb_r1 if down else fb_r1[:, k_]
+            bk = np.empty((4, 2, k_.size))
+            np.subtract(fck, fa1[:, k_], out=bk[:, 0])
+            np.subtract(fbk, fck, out=bk[:, 1])
+            lhk = np.empty((2, k_.size))
+            np.add(a[k_], ck, out=lhk[0])
+            np.add(ck, b if down else b[k_], out=lhk[1])
+            lhk *= 0.5
+            lhk *= r[k_]
+            lhk += s0[k_]
+            sgk = np.sign(lhk, out=lhk)
+            k0k, k1k, k2k = k0[k_], k1[k_], k2[k_]
+            u0 = k0k * bk[0]
+            u0 += k1k * bk[1]
+            u0 += k2k * bk[2]
+            u1 = k0k * bk[1]
+            u1 += k1k * bk[2]
+            u1 += k2k * bk[3]
+            u1 -= xcg[k_] * u0
+            u0 *= sgk
+            u1 *= sgk
+            kck = kc[k_]
+            vy[k_] = -(kck * (u0[0] + u0[1]))
+            vm[k_] = kck * (u1[0] + u1[1])
+        fy += vy
+        mth += vm
         frac = fb_r1[0] - fa1[0]
         frac /= self.lat
         vx = self.kax * np.abs(u)

@@ -193,40 +193,32 @@ class ImmersionTables:
         r2 = c[7 + Q_R2_0] + t * (2.0 * c[14 + Q_R2_0] + 3.0 * t * c[21 + Q_R2_0])
         return f, r2
 
-    def eval_pair(self, a: np.ndarray, c: np.ndarray):
-        """Batch look-up of the two stations one right-hand side needs.
+    def eval_rows_and(self, x: np.ndarray, extra: np.ndarray):
+        """:meth:`eval_rows` at x with R(x)^2, and the rows at a few more stations.
 
-        a, c : 1-D arrays of N stations (clipped to [0, L] here). Returns
-        (f2 (3, N): int R^2 x^k, k = 0..2, at a; r2 (N,): R(a)^2;
-        f1 (4, 2, N): int R x^k, k = 0..3, at a ([:, 0]) and at c ([:, 1])).
-        One panel search serves both stations, and only the rows needed are
-        interpolated; the values are those of :meth:`eval_rows` (same Horner
-        steps on the same coefficients).
+        Returns (f (7, N), r2 (N,), f_extra (7, K)); one panel search and one
+        Horner pass serve both sets (same values as :meth:`eval_rows`). Without
+        extra stations this is ``eval_rows(x, with_r2=True)`` and f_extra is None.
         """
-        n = a.size
-        x = np.empty(2 * n)
-        np.maximum(a, 0.0, out=x[:n])
-        np.maximum(c, 0.0, out=x[n:])
-        np.minimum(x, self.length_m, out=x)
-        i = self._panel(x)
-        t = x - self.nodes[i]
-        g = np.take(self._coef_rows_r1, i, axis=1)        # (16, 2N)
-        f1 = g[12:16] * t                                 # Horner, in place
-        f1 += g[8:12]
-        f1 *= t
-        f1 += g[4:8]
-        f1 *= t
-        f1 += g[0:4]
-        ia, ta = i[:n], t[:n]
-        h = np.take(self._coef_rows_r2, ia, axis=1)       # (12, N)
-        f2 = h[9:12] * ta
-        f2 += h[6:9]
-        f2 *= ta
-        f2 += h[3:6]
-        f2 *= ta
-        f2 += h[0:3]
-        r2 = h[3] + ta * (2.0 * h[6] + 3.0 * ta * h[9])
-        return f2, r2, f1.reshape(4, 2, n)
+        if extra.size == 0:
+            f, r2 = self.eval_rows(x, with_r2=True)
+            return f, r2, None
+        n = x.size
+        xx = np.concatenate((x, extra))
+        np.maximum(xx, 0.0, out=xx)
+        np.minimum(xx, self.length_m, out=xx)
+        i = self._panel(xx)
+        t = xx - self.nodes[i]
+        c = np.take(self._coef_rows, i, axis=1)           # (28, N + K)
+        f = c[21:28] * t                                  # Horner, in place
+        f += c[14:21]
+        f *= t
+        f += c[7:14]
+        f *= t
+        f += c[0:7]
+        ta = t[:n]
+        r2 = c[7 + Q_R2_0, :n] + ta * (2.0 * c[14 + Q_R2_0, :n] + 3.0 * ta * c[21 + Q_R2_0, :n])
+        return f[:, :n], r2, f[:, n:]
 
     def _locate(self, x):
         x = np.clip(np.asarray(x, float), 0.0, self.length_m)
