@@ -17,33 +17,8 @@ from mcap_ros2.writer import Writer as Ros2Writer
 from pipeline.errors import InputError
 from pipeline.sensors import read_accel_mcap
 
-IMU_MSGDEF = """std_msgs/Header header
-geometry_msgs/Quaternion orientation
-float64[9] orientation_covariance
-geometry_msgs/Vector3 angular_velocity
-float64[9] angular_velocity_covariance
-geometry_msgs/Vector3 linear_acceleration
-float64[9] linear_acceleration_covariance
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-================================================================================
-MSG: geometry_msgs/Quaternion
-float64 x
-float64 y
-float64 z
-float64 w
-================================================================================
-MSG: geometry_msgs/Vector3
-float64 x
-float64 y
-float64 z
-"""
+# the standard sensor_msgs/msg/Imu definition (ros2msg text), as ROS 2 publishes it
+from pipeline.synth.accel import IMU_MSGDEF  # noqa: E402
 
 JSON_SCHEMA = {
     "type": "object",
