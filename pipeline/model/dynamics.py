@@ -470,12 +470,12 @@ class BatchRHS:
 
     The default model (geometric wetted length, strip viscous loads, added
     masses on) is evaluated with as few numpy calls as its equations allow:
-    per-case constants are computed once here, the two table look-ups of an
-    evaluation (the tail-side end of the wetted part and the zero of the strip
-    normal velocity) share one panel search (:meth:`ImmersionTables.eval_pair`),
-    the two strip pieces are computed as one (2, N) block, and when every case
-    is nose down the wetted part ends at the tip, whose integrals are
-    constants. The 3x3 mass matrix is solved in closed form (its first row is
+    per-case constants are computed once here; when every case is nose down
+    the wetted part ends at the tip, whose integrals are constants, so one
+    table look-up serves an evaluation (:meth:`ImmersionTables.eval_rows_and`:
+    the tail-side end of the wetted part, plus the zero of the strip normal
+    velocity for the few cases where it lies inside the wetted part); the strip
+    loads are integrated on one piece, and on two pieces only for those cases. The 3x3 mass matrix is solved in closed form (its first row is
     decoupled; the 2x2 block by Cramer's rule). Other model options go through
     the generic :func:`derivative`. The arithmetic is that of the generic
     code, reordered only where floating point gives the same result (tests

@@ -126,7 +126,6 @@ class ImmersionTables:
         # that maps a station to its panel without a bisection
         self._coef_rows = np.ascontiguousarray(coef.reshape(x.size - 1, 28).T)
         self._coef_rows_r1 = np.ascontiguousarray(coef[:, :, Q_R1_0:].reshape(x.size - 1, 16).T)
-        self._coef_rows_r2 = np.ascontiguousarray(coef[:, :, :Q_R1_0].reshape(x.size - 1, 12).T)
         self._r2_ends = (float(coef[0, 1, Q_R2_0]),
                          float(self.section_r2(np.array([self.length_m]))[0]))
         h_min = float(np.min(h))
