@@ -375,8 +375,7 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
 
     def f(tt, s_, out):
         try:
-            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-                return rhs(s_, out)
+            return rhs(s_, out)                                # (errstate set around the loop)
         except (ZeroDivisionError, FloatingPointError) as exc:
             bad = int(exc.args[1]) if len(exc.args) > 1 else 0
             _fail(tt, bad, s_[:, bad], _why(exc))
@@ -408,75 +407,76 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
             np.subtract(lim[1], th, out=tmp)
             np.maximum(out[2], tmp, out=out[2])
 
-    prev = np.empty((3, ncase))
-    cur = np.empty((3, ncase))
-    tmp = np.empty(ncase)
-    aux = f(t, st, k1)
-    events_into(st, aux, prev, tmp)
-    ev[prev >= 0] = 0.0
-    if (prev[2] >= 0).any():
-        _, w0 = _event_values(st, aux, p, NP, lim)
-        way = np.where(prev[2] >= 0, w0, np.nan)
-    pending = np.isnan(ev)
-    hits = []                                                  # (event, cases, t0, f0, f1, d0, d1)
-    j = 0
-    for step in range(n + 1):
-        if step % record_every == 0 or step == n:
-            times[j] = t
-            r = rec[j]
-            r[0:6] = st[0:6]
-            r[6:9] = k1[3:6]
-            r[9] = aux[1]
-            r[10] = aux[0]
-            j += 1
-        if step == n:
-            break
-        np.multiply(k1, h2, out=stage)
-        stage += st
-        f(t + h2, stage, k2)
-        np.multiply(k2, h2, out=stage)
-        stage += st
-        f(t + h2, stage, k3)
-        np.multiply(k3, h, out=stage)
-        stage += st
-        f(t + h, stage, k4)
-        # st + h/6 (k1 + 2 k2 + 2 k3 + k4), summed in that order
-        np.multiply(k2, 2.0, out=acc)
-        acc += k1
-        np.multiply(k3, 2.0, out=stage)
-        acc += stage
-        acc += k4
-        acc *= h6
-        np.add(st, acc, out=st_new)
-        t = (step + 1) * h
-        if not math.isfinite(float(st_new.sum())):
-            finite = np.isfinite(st_new).all(axis=0)
-            bad = int(np.argmin(finite))
-            _fail(t, bad, st_new[:, bad], "non-finite state")
-        aux = f(t, st_new, k1_new)
-        events_into(st_new, aux, cur, tmp)
-        hit = cur >= 0
-        hit &= pending
-        if hit.any():
-            hit &= prev < 0
-            for i in np.flatnonzero(hit.any(axis=1)):
-                idx = np.flatnonzero(hit[i])
-                if idx.size == 0:
-                    continue
-                d0 = _event_rates(st[:, idx], k1[:, idx], p.length_m, xcg[idx], lim,
-                                  hydro.wetted)[i]
-                d1 = _event_rates(st_new[:, idx], k1_new[:, idx], p.length_m, xcg[idx], lim,
-                                  hydro.wetted)[i]
-                hits.append((i, idx, t - h, prev[i, idx], cur[i, idx], d0, d1))
-                pending[i, idx] = False
-                ev[i, idx] = t                                 # refined below
-                if i == 2:
-                    _, wc = _event_values(st_new[:, idx], [a[idx] for a in aux[:2]],
-                                          _subset_params(p, idx), NP, lim)
-                    way[idx] = wc
-        st, st_new = st_new, st
-        k1, k1_new = k1_new, k1
-        prev, cur = cur, prev
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        prev = np.empty((3, ncase))
+        cur = np.empty((3, ncase))
+        tmp = np.empty(ncase)
+        aux = f(t, st, k1)
+        events_into(st, aux, prev, tmp)
+        ev[prev >= 0] = 0.0
+        if (prev[2] >= 0).any():
+            _, w0 = _event_values(st, aux, p, NP, lim)
+            way = np.where(prev[2] >= 0, w0, np.nan)
+        pending = np.isnan(ev)
+        hits = []                                                  # (event, cases, t0, f0, f1, d0, d1)
+        j = 0
+        for step in range(n + 1):
+            if step % record_every == 0 or step == n:
+                times[j] = t
+                r = rec[j]
+                r[0:6] = st[0:6]
+                r[6:9] = k1[3:6]
+                r[9] = aux[1]
+                r[10] = aux[0]
+                j += 1
+            if step == n:
+                break
+            np.multiply(k1, h2, out=stage)
+            stage += st
+            f(t + h2, stage, k2)
+            np.multiply(k2, h2, out=stage)
+            stage += st
+            f(t + h2, stage, k3)
+            np.multiply(k3, h, out=stage)
+            stage += st
+            f(t + h, stage, k4)
+            # st + h/6 (k1 + 2 k2 + 2 k3 + k4), summed in that order
+            np.multiply(k2, 2.0, out=acc)
+            acc += k1
+            np.multiply(k3, 2.0, out=stage)
+            acc += stage
+            acc += k4
+            acc *= h6
+            np.add(st, acc, out=st_new)
+            t = (step + 1) * h
+            if not math.isfinite(float(st_new.sum())):
+                finite = np.isfinite(st_new).all(axis=0)
+                bad = int(np.argmin(finite))
+                _fail(t, bad, st_new[:, bad], "non-finite state")
+            aux = f(t, st_new, k1_new)
+            events_into(st_new, aux, cur, tmp)
+            hit = cur >= 0
+            hit &= pending
+            if hit.any():
+                hit &= prev < 0
+                for i in np.flatnonzero(hit.any(axis=1)):
+                    idx = np.flatnonzero(hit[i])
+                    if idx.size == 0:
+                        continue
+                    d0 = _event_rates(st[:, idx], k1[:, idx], p.length_m, xcg[idx], lim,
+                                      hydro.wetted)[i]
+                    d1 = _event_rates(st_new[:, idx], k1_new[:, idx], p.length_m, xcg[idx], lim,
+                                      hydro.wetted)[i]
+                    hits.append((i, idx, t - h, prev[i, idx], cur[i, idx], d0, d1))
+                    pending[i, idx] = False
+                    ev[i, idx] = t                                 # refined below
+                    if i == 2:
+                        _, wc = _event_values(st_new[:, idx], [a[idx] for a in aux[:2]],
+                                              _subset_params(p, idx), NP, lim)
+                        way[idx] = wc
+            st, st_new = st_new, st
+            k1, k1_new = k1_new, k1
+            prev, cur = cur, prev
     if hits:
         i_all = np.concatenate([np.full(x[1].size, x[0]) for x in hits])
         c_all = np.concatenate([x[1] for x in hits])
