@@ -475,8 +475,9 @@ class BatchRHS:
     table look-up serves an evaluation (:meth:`ImmersionTables.eval_rows_and`:
     the tail-side end of the wetted part, plus the zero of the strip normal
     velocity for the few cases where it lies inside the wetted part); the strip
-    loads are integrated on one piece, and on two pieces only for those cases. The 3x3 mass matrix is solved in closed form (its first row is
-    decoupled; the 2x2 block by Cramer's rule). Other model options go through
+    loads are integrated on one piece, and on two pieces only for those cases.
+    The 3x3 mass matrix is solved in closed form (its first row is decoupled;
+    the 2x2 block by Cramer's rule). Other model options go through
     the generic :func:`derivative`. The arithmetic is that of the generic
     code, reordered only where floating point gives the same result (tests
     compare the two and the one-case path to round-off).

@@ -418,7 +418,7 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
             _, w0 = _event_values(st, aux, p, NP, lim)
             way = np.where(prev[2] >= 0, w0, np.nan)
         pending = np.isnan(ev)
-        hits = []                                                  # (event, cases, t0, f0, f1, d0, d1)
+        hits = []                              # (event, cases, t0, f0, f1, d0, d1) per hit step
         j = 0
         for step in range(n + 1):
             if step % record_every == 0 or step == n:
