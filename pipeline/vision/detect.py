@@ -118,6 +118,7 @@ class Detection:
     fit_rms: float = float("nan")         # width-profile residual RMS / max width
     contrast: float = float("nan")        # body contrast C [grey levels], signed
     orientation_margin: float = float("nan")  # cost ratio wrong/right orientation
+    cg_from: str = ""   # "ends", "nose_and_length", "tail_and_length" or "" (no CG)
 
 
 @dataclass
@@ -793,6 +794,9 @@ def _finish(ctx: FrameContext, body: BodyModel, best: ProfileFit, tail, head, s,
         tail, head = ends(best)
         vis = visible_fraction(ctx, tail, head)
         det.reason = "partly_visible"
+        det.cg_from = "nose_and_length" if head_seen else "tail_and_length"
+    else:
+        det.cg_from = "ends"
     det.tail_px = tail
     det.head_px = head
     det.length_px = float(best.scale * L)

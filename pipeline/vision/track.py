@@ -19,11 +19,12 @@ from pipeline.model.geometry import Shape
 from pipeline.vision.background import gain_and_noise, median_background, sparse_grid
 from pipeline.vision.detect import (BodyModel, Detection, FrameContext, FramePair,
                                     find_candidates, measure, reduction_factor)
+from pipeline.vision.underwater import UnderwaterTracker
 from pipeline.vision.video import FrameReader, fps_disagreement, probe
 
 COLUMNS = ["t_s", "frame", "head_x_mm", "head_y_mm", "tail_x_mm", "tail_y_mm",
            "cg_x_mm", "cg_y_mm", "slope_deg", "ok"]
-EXTRA_COLUMNS = ["reason", "visible", "length_mm", "head_u_px", "head_v_px",
+EXTRA_COLUMNS = ["reason", "cg_from", "visible", "length_mm", "head_u_px", "head_v_px",
                  "tail_u_px", "tail_v_px", "fit_rms", "contrast"]
 
 # frames kept in memory for the background model and the measurement; above
@@ -318,13 +319,14 @@ def track_frames(frames, background: np.ndarray, camera: Camera, vehicle: Vehicl
     ctx = FrameContext(body, (h, w), usable_rows(camera, h, medium))
     fore = _Foreground(background, ctx.usable_rows, reduction_factor(body))
     tracker = _Tracker(ctx)
+    uw = UnderwaterTracker(ctx) if medium == "water" else None
     dets: list[tuple[int, Detection]] = []
     try:
         for k, img in frames:
             if img.shape != background.shape:
                 raise InputError(f"frame {k}: size {img.shape} differs from the first frames "
                                  f"{background.shape}")
-            det = tracker.step(k, img, fore.bind(img))
+            det = uw.step(k, img) if uw is not None else tracker.step(k, img, fore.bind(img))
             dets.append((k, det))
             if sink is not None:
                 sink.add(k, img, det)
@@ -372,6 +374,7 @@ def _table(dets, camera: Camera, vehicle: Vehicle, body: BodyModel):
         "slope_deg": slope,
         "ok": np.array([int(det.ok) for _, det in dets], dtype=int),
         "reason": [det.reason for _, det in dets],
+        "cg_from": [det.cg_from if det.head_px is not None else "" for _, det in dets],
         "visible": [round(det.visible, 4) for _, det in dets],
         "length_mm": [det.length_px * camera.mm_per_px for _, det in dets],
         "head_u_px": head[:, 0], "head_v_px": head[:, 1],

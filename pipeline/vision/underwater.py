@@ -1,0 +1,585 @@
+"""Under-water measurement: the body from its two silhouette edges, not its grey level.
+
+Under water the body is seen against turbid water and a bright, speckled
+bubble cloud that trails from it and overlaps it; the temporal background is
+spoilt by the cloud and the body's grey level may lie between the water's and
+the cloud's. What stays is the geometry of the silhouette:
+
+1. **Coherent edges.** The frame is median filtered (5 x 5), which removes
+   isolated bubble speckle but keeps a straight edge in place. Edges (Canny,
+   thresholds from the frame's own gradient percentiles) are kept where the
+   gradient direction is coherent over a window (structure tensor coherence):
+   a silhouette edge is, speckle is not.
+2. **Line pair.** Long straight segments (probabilistic Hough) are paired when
+   they are parallel and ``2 R`` apart (the known diameter); the mid-line of
+   the best pair is the axis estimate. Between frames the ends predicted from
+   the last two measurements replace this search.
+3. **Edge template along the axis.** In a strip aligned with the axis the
+   ridge strength of the grey-level gradient across the axis (gradient minus
+   its local mean across the axis, so uniform speckle texture scores zero) is
+   summed at ``t = +-r(s - s_tail)`` of the known profile for every tail
+   station ``s_tail`` and both orientations: the best station and orientation
+   put the known silhouette on the edges (nose ogive, cylinder, truncated
+   stern). Only columns in usable view count.
+4. **Sub-pixel.** Per column the two edges are located to a fraction of a
+   pixel near the template (steepest grey-level change); their midpoints give
+   the axis (robust line fit), their distance the width ``w(s)``, which is
+   fitted by the known width profile (:func:`pipeline.vision.detect.fit_profile`)
+   with the length free (both ends in view) or fixed to the known length (one
+   end out of view). Columns where an edge is hidden (bubbles in front of it)
+   do not count.
+
+``cg_from`` of the result: ``ends`` (both ends measured),
+``nose_and_length`` (the nose measured, the tail and CG from the known
+length along the measured axis) or ``tail_and_length``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.vision.detect import (BodyModel, Detection, FrameContext, _line_fit, fit_profile,
+                                    sample_strip, visible_fraction)
+
+MEDIAN_KSIZE = 5          # px, speckle suppression (keeps straight edges in place)
+RIDGE_WIN = 9             # px across the axis: local mean removed from the gradient
+MIN_AXIS_FRACTION = 0.3   # visible fraction of the length needed for an axis
+CYLINDER_WEIGHT = 0.2     # template weight of the cylinder columns
+ORIENT_SURE = 3.0         # template score ratio above which one orientation is refined
+DEBUG = False
+RANSAC_TRIES = 60
+REFINE_ITER = 5           # sub-pixel passes (edge search window follows the fit)
+EDGE_WIN = 3.5            # px, edge search window about the fitted silhouette
+PLAUSIBLE = 0.25          # both ends within this fraction of L of the prediction
+
+
+def preprocess(gray: np.ndarray, usable_rows: tuple[float, float]) -> np.ndarray:
+    """Median-filtered frame as float32, NaN outside the usable rows (+2 px margin)."""
+    import cv2
+
+    med = cv2.medianBlur(gray, MEDIAN_KSIZE).astype(np.float32)
+    h = med.shape[0]
+    lo = int(np.ceil(usable_rows[0])) + 2
+    hi = int(np.floor(usable_rows[1])) - 1
+    if lo > 0:
+        med[:min(lo, h)] = np.nan
+    if hi < h - 1:
+        med[max(hi, 0):] = np.nan
+    return med
+
+
+def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int = 4):
+    """Axis estimates ``(center, direction, score)`` from pairs of parallel edges 2R apart."""
+    import cv2
+
+    ok = np.isfinite(med)
+    img = np.where(ok, med, np.nanmedian(med) if ok.any() else 0.0).astype(np.float32)
+    g = cv2.GaussianBlur(img, (0, 0), 1.2)
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1)
+    jxx = cv2.GaussianBlur(gx * gx, (0, 0), 4.0)
+    jyy = cv2.GaussianBlur(gy * gy, (0, 0), 4.0)
+    jxy = cv2.GaussianBlur(gx * gy, (0, 0), 4.0)
+    coh = np.sqrt((jxx - jyy) ** 2 + 4 * jxy ** 2) / (jxx + jyy + 1e-6)
+    mag = np.hypot(gx, gy)
+    er = cv2.erode(ok.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+    if not er.any():
+        return []
+    hi_t = float(np.percentile(mag[er], 97))
+    if not hi_t > 0:
+        return []
+    edges = cv2.Canny(np.clip(gx, -32767, 32767).astype(np.int16),
+                      np.clip(gy, -32767, 32767).astype(np.int16), 0.4 * hi_t, hi_t,
+                      L2gradient=True)
+    edges[~er | (coh < 0.6)] = 0
+    L = body.length_px
+    R = body.r_max_px
+    lines = cv2.HoughLinesP(edges, 1, np.pi / 720, max(20, int(0.08 * L)),
+                            minLineLength=max(20.0, 0.12 * L), maxLineGap=max(5.0, 0.02 * L))
+    if lines is None:
+        return []
+    segs = lines.reshape(-1, 4).astype(float)[:80]
+    p0, p1 = segs[:, :2], segs[:, 2:]
+    d = p1 - p0
+    ln = np.hypot(d[:, 0], d[:, 1])
+    e = d / ln[:, None]
+    out = []
+    for i in range(len(segs)):
+        for j in range(i + 1, len(segs)):
+            cosang = abs(float(e[i] @ e[j]))
+            if cosang < np.cos(np.radians(4.0)):
+                continue
+            ei = e[i]
+            ej = e[j] if e[i] @ e[j] > 0 else -e[j]
+            ea = ei + ej
+            ea /= np.hypot(*ea)
+            n = np.array([-ea[1], ea[0]])
+            # separation across and overlap along the mean direction
+            ti = (0.5 * (p0[i] + p1[i])) @ n
+            tj = (0.5 * (p0[j] + p1[j])) @ n
+            sep = abs(ti - tj)
+            if not 1.6 * R < sep < 2.3 * R:
+                continue
+            si = sorted([p0[i] @ ea, p1[i] @ ea])
+            sj = sorted([p0[j] @ ea, p1[j] @ ea])
+            ov = min(si[1], sj[1]) - max(si[0], sj[0])
+            if ov < 0.1 * L:
+                continue
+            s_mid = 0.5 * (max(si[0], sj[0]) + min(si[1], sj[1]))
+            c = s_mid * ea + 0.5 * (ti + tj) * n
+            score = ov * (1.0 - abs(sep - 2 * R) / (2 * R))
+            out.append((c, ea, float(score)))
+    out.sort(key=lambda o: -o[2])
+    # keep distinct axes only
+    kept = []
+    for c, ea, sc in out:
+        if all(np.hypot(*(c - k[0])) > R or abs(ea @ k[1]) < 0.99 for k in kept):
+            kept.append((c, ea, sc))
+        if len(kept) >= max_out:
+            break
+    return kept
+
+
+def _ridge(S: np.ndarray):
+    """|dS/dt| between rows and its excess over the local mean across the axis."""
+    from scipy.ndimage import uniform_filter1d
+
+    G = np.abs(np.diff(S, axis=0))
+    G = np.nan_to_num(G, nan=0.0)
+    G = uniform_filter1d(G, 3, axis=1, mode="nearest")   # straight edges persist along s
+    Gr = G - uniform_filter1d(G, RIDGE_WIN, axis=0, mode="nearest")
+    return G, np.maximum(Gr, 0.0)
+
+
+def _pair_axis(Gr: np.ndarray, tg0: float, s: np.ndarray, colv: np.ndarray, R: float,
+               reach: int = 16):
+    """Axis correction ``t = a + b s`` from edge pairs exactly ``2 R`` apart.
+
+    Per strip column the offset ``d`` (integer steps within ``reach`` px,
+    parabola refined) maximising the ridge strength at ``d - R`` plus
+    ``d + R`` is the centre of the cylinder there; a robust line through the
+    offsets of the strongest columns corrects position and angle. Returns
+    None when too few columns carry a pair.
+    """
+    from scipy.ndimage import maximum_filter1d
+
+    nrow, ns = Gr.shape
+    Gd = maximum_filter1d(Gr, 3, axis=0)
+    d = np.arange(-reach, reach + 1)
+    i_hi = np.clip(np.rint(d + R - tg0 - 0.5).astype(int), 0, nrow - 1)
+    i_lo = np.clip(np.rint(d - R - tg0 - 0.5).astype(int), 0, nrow - 1)
+    P = Gd[i_hi] + Gd[i_lo]                       # (nd, ns)
+    k = np.argmax(P, axis=0)
+    cols = np.arange(ns)
+    best = P[k, cols]
+    km, kp = np.clip(k - 1, 0, d.size - 1), np.clip(k + 1, 0, d.size - 1)
+    den = P[km, cols] - 2 * best + P[kp, cols]
+    off = np.where(den < 0, 0.5 * (P[km, cols] - P[kp, cols]) / np.where(den < 0, den, -1), 0.0)
+    dd = d[k] + np.clip(off, -0.5, 0.5)
+    # a pair is distinct when it beats the column's typical pair score
+    typ = np.median(P, axis=0)
+    strength = (best - typ) * colv
+    good = strength > 0
+    if good.sum() < 10:
+        return None
+    thr = np.percentile(strength[good], 50)
+    sel = strength >= thr
+    if sel.sum() < 10:
+        return None
+    # RANSAC (fixed seed): the cylinder columns lie on one line; columns
+    # at the ends or in the cloud give scattered offsets
+    idx = np.flatnonzero(sel)
+    rng = np.random.default_rng(0)
+    best_ab, best_sup = None, -1.0
+    for _ in range(RANSAC_TRIES):
+        i, j = rng.choice(idx, 2, replace=False)
+        if abs(s[j] - s[i]) < 0.1 * idx.size:
+            continue
+        bb = (dd[j] - dd[i]) / (s[j] - s[i])
+        aa = dd[i] - bb * s[i]
+        sup = float(strength[sel][np.abs(dd[sel] - aa - bb * s[sel]) < 1.5].sum())
+        if sup > best_sup:
+            best_ab, best_sup = (aa, bb), sup
+    if best_ab is None:
+        return None
+    a, b = best_ab
+    for _ in range(2):
+        inl = sel & (np.abs(dd - a - b * s) < 1.5)
+        if inl.sum() < 10:
+            return None
+        a, b = _line_fit(s[inl], dd[inl], strength[inl])
+    return a, b
+
+
+def _template_search(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
+                     colv: np.ndarray, reverse: bool, window: tuple[float, float] | None):
+    """Score of the known edge template for every integer tail station (one orientation).
+
+    Returns (stations s_tail, score per station, number of usable template columns).
+    """
+    from scipy.ndimage import maximum_filter1d
+
+    L = body.length_px
+    nrow, ns = Gr.shape
+    Gd = maximum_filter1d(Gr, 3, axis=0)   # tolerate an axis a pixel off
+    Gd = Gd * colv[None, :]
+    u = np.arange(0, int(np.ceil(L)) + 1)
+    r = 0.5 * body.width(u.astype(float))
+    use = r > 1.5
+    u, r = u[use], r[use]
+    # the cylinder is the same in both orientations and along the axis: the
+    # shaped ends (ogive, stern cone) carry the station and the orientation
+    wu = np.where(r < 0.97 * body.r_max_px, 1.0, CYLINDER_WEIGHT)
+    i_hi = np.clip(np.rint(r - tg0 - 0.5).astype(int), 0, nrow - 1)
+    i_lo = np.clip(np.rint(-r - tg0 - 0.5).astype(int), 0, nrow - 1)
+    # station j0 (column index of the tail); column of template point u: j0 + u (or j0 - u)
+    j_lo, j_hi = 0, ns - 1
+    if window is not None:
+        j_lo = max(0, int(np.floor(window[0] - s[0])))
+        j_hi = min(ns - 1, int(np.ceil(window[1] - s[0])))
+    j0 = np.arange(j_lo, j_hi + 1)
+    score = np.zeros(j0.size)
+    cnt = np.zeros(j0.size)
+    sign = -1 if reverse else 1
+    M = Gd[i_hi] + Gd[i_lo]          # (nu, ns) edge strength at +-r(u), per column
+    for k in range(u.size):
+        jj = j0 + sign * u[k]
+        inb = (jj >= 0) & (jj < ns)
+        score[inb] += wu[k] * M[k, jj[inb]]
+        cnt[inb] += colv[jj[inb]]
+    return s[0] + j0, score, cnt
+
+
+def _end_offsets(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
+                 colv: np.ndarray, s_t: float, scale: float, reach: float = 12.0):
+    """Best shift [px] along the axis of each shaped end (tail part, nose part).
+
+    The edge template of the stern (u < L/2) and of the nose (u > L/2),
+    without the cylinder, is slid by integer steps within ``reach`` px over
+    the ridge strength ``Gr``; the maximum is refined by a parabola. Returns
+    (tail shift or None, nose shift or None): None when that end has too
+    few columns in view.
+    """
+    from scipy.ndimage import maximum_filter1d
+
+    L = body.length_px
+    nrow, ns = Gr.shape
+    Gd = maximum_filter1d(Gr, 3, axis=0) * colv[None, :]
+    u = np.arange(0.0, np.ceil(L) + 1.0, 0.5)
+    r = 0.5 * scale * body.width(u)
+    out = []
+    for part in (u < 0.5 * L, u >= 0.5 * L):
+        use = part & (r > 1.5) & (r < 0.97 * body.r_max_px)
+        if use.sum() < 4:
+            out.append(None)
+            continue
+        uu, rr = u[use], r[use]
+        i_hi = np.clip(np.rint(rr - tg0 - 0.5).astype(int), 0, nrow - 1)
+        i_lo = np.clip(np.rint(-rr - tg0 - 0.5).astype(int), 0, nrow - 1)
+        offs = np.arange(-reach, reach + 1.0)
+        sc = np.full(offs.size, -np.inf)
+        for k, d in enumerate(offs):
+            j = np.rint(s_t + d + scale * uu - s[0]).astype(int)
+            inb = (j >= 0) & (j < ns)
+            if inb.mean() < 0.9 or colv[j[inb]].mean() < 0.9:
+                continue
+            sc[k] = Gd[i_hi[inb], j[inb]].sum() + Gd[i_lo[inb], j[inb]].sum()
+        k = int(np.argmax(sc))
+        if not np.isfinite(sc[k]):
+            out.append(None)
+            continue
+        d = offs[k]
+        if 0 < k < offs.size - 1 and np.isfinite(sc[k - 1]) and np.isfinite(sc[k + 1]):
+            den = sc[k - 1] - 2 * sc[k] + sc[k + 1]
+            if den < 0:
+                d += float(np.clip(0.5 * (sc[k - 1] - sc[k + 1]) / den, -0.5, 0.5))
+        out.append(float(d))
+    return out[0], out[1]
+
+
+def _edges_sub(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = 2.5):
+    """Sub-pixel positions and strengths of the lower (-r) and upper (+r) edge per column."""
+    nt, ns = S.shape
+    cols = np.arange(ns)
+    k = int(np.ceil(win)) + 1
+    offs = np.arange(-k, k + 1)
+    res = []
+    for sign in (-1.0, 1.0):
+        j0 = np.rint(sign * r_exp - t[0] - 0.5).astype(np.intp)
+        rows = np.clip(j0[None, :] + offs[:, None], 0, nt - 2)
+        g = np.abs(S[rows + 1, cols] - S[rows, cols])
+        g = np.where(np.isfinite(g), g, -1.0)
+        tg = t[0] + rows + 0.5
+        g = np.where(np.abs(tg - sign * r_exp) <= win, g, -1.0)
+        i = np.argmax(g[1:-1], axis=0) + 1
+        g0 = g[i, cols]
+        gm, gp = g[i - 1, cols], g[i + 1, cols]
+        den = gm - 2.0 * g0 + gp
+        off = np.where(den < 0, 0.5 * (gm - gp) / np.where(den < 0, den, -1.0), 0.0)
+        off = np.clip(off, -0.5, 0.5)
+        # a true edge is a peak: stronger than the mean of the window
+        gmean = np.where(g >= 0, g, 0.0).mean(axis=0)
+        res.append((tg[i, cols] + off, np.maximum(g0, 0.0), np.maximum(g0 - gmean, 0.0)))
+    return res
+
+
+class UnderwaterTracker:
+    """Frame-by-frame under-water measurement (module doc), with prediction in time."""
+
+    def __init__(self, ctx: FrameContext):
+        self.ctx = ctx
+        self.last: list = []   # [(k, head_px, tail_px)] of the last trusted measurements
+
+    def predict(self, k: int):
+        if not self.last:
+            return None
+        if len(self.last) == 1:
+            return self.last[-1][1], self.last[-1][2]
+        (k1, h1, t1), (k2, h2, t2) = self.last[-2], self.last[-1]
+        a = (k - k2) / (k2 - k1)
+        if a > 6:
+            return h2, t2
+        return h2 + a * (h2 - h1), t2 + a * (t2 - t1)
+
+    def step(self, k: int, gray: np.ndarray) -> Detection:
+        ctx = self.ctx
+        body = ctx.body
+        L = body.length_px
+        med = preprocess(gray, ctx.usable_rows)
+        pred = self.predict(k)
+        if pred is not None:
+            h, t = pred
+            det = self.measure(med, gray, (h + t) / 2.0, h - t, head_prior=h, window=True)
+            if det.head_px is not None and self._plausible(det, pred):
+                return self._accept(k, det)
+        best = None
+        for c, e, _ in line_pair_axes(med, body):
+            det = self.measure(med, gray, c, e, head_prior=None if pred is None else pred[0],
+                               window=False)
+            if det.head_px is None:
+                continue
+            if pred is not None and not self._plausible(det, pred) and len(self.last) >= 2:
+                continue
+            key = (det.ok, det.cg_from != "", -det.fit_rms if np.isfinite(det.fit_rms) else -9)
+            if best is None or key > best[0]:
+                best = (key, det)
+        if best is not None:
+            return self._accept(k, best[1])
+        return Detection(reason="not_found")
+
+    def _plausible(self, det: Detection, pred) -> bool:
+        h, t = pred
+        tol = PLAUSIBLE * self.ctx.body.length_px
+        return bool(np.hypot(*(det.head_px - h)) < tol and np.hypot(*(det.tail_px - t)) < tol)
+
+    def _accept(self, k: int, det: Detection) -> Detection:
+        if det.ok or det.cg_from:
+            self.last = self.last[-1:] + [(k, det.head_px, det.tail_px)]
+        return det
+
+    def measure(self, med, gray, center, direction, head_prior=None, window=False) -> Detection:
+        """Measure around an axis estimate; ``window``: the estimate is a prediction
+        (center = mid-point of predicted head and tail, direction tail -> head)."""
+        import cv2
+
+        ctx = self.ctx
+        body = ctx.body
+        L = body.length_px
+        R = body.r_max_px
+        e = np.asarray(direction, float)
+        e = e / np.hypot(*e)
+        c = np.asarray(center, float)
+        s_half = L + 2 * R + 8 if not window else 0.5 * L + 0.3 * L
+        t_half = 1.6 * R + 10
+        # pass 1: template along the axis (both orientations)
+        S, s, t = sample_strip(med, (0, 0), c, e, (-s_half, s_half), t_half)
+        colv = np.isfinite(S).all(axis=0).astype(float)
+        if colv.sum() < 0.1 * L:
+            return Detection(reason="not_found")
+        _, Gr = _ridge(S)
+        tg0 = t[0] + 0.5
+        ab = _pair_axis(Gr, tg0, s, colv, R)
+        if DEBUG:
+            print("pair axis", ab)
+        if ab is not None:
+            # re-sample on the corrected axis
+            n = np.array([-e[1], e[0]])
+            c = c + ab[0] * n
+            ang = np.arctan(ab[1])
+            e = np.cos(ang) * e + np.sin(ang) * n
+            S, s, t = sample_strip(med, (0, 0), c, e, (-s_half, s_half), t_half)
+            colv = np.isfinite(S).all(axis=0).astype(float)
+            _, Gr = _ridge(S)
+        res = {}
+        for rv in (False, True):
+            win = None
+            if window:
+                # predicted tail at s = -L/2 (head toward +s)
+                st_pred = -0.5 * L if not rv else 0.5 * L
+                win = (st_pred - 0.15 * L, st_pred + 0.15 * L)
+            st, sc, cnt = _template_search(body, Gr, tg0, s, colv, rv, win)
+            if st.size == 0:
+                continue
+            i = int(np.argmax(sc))
+            res[rv] = (float(st[i]), float(sc[i]))
+        if not res:
+            return Detection(reason="not_found")
+        order = sorted(res, key=lambda r_: -res[r_][1])
+        rv = order[0]
+        margin = (res[order[0]][1] / max(res[order[1]][1], 1e-9)) if len(order) == 2 else np.inf
+        if head_prior is not None and len(order) == 2 and margin < 1.3:
+            hp = []
+            for r_ in order:
+                sh = res[r_][0] + (-L if r_ else L)
+                hp.append(np.hypot(*(c + sh * e - head_prior)))
+            if hp[1] < hp[0]:
+                rv = order[1]
+                margin = 1.0 / margin
+        cands = [rv] if margin > ORIENT_SURE else [rv, not rv]
+        outs = []
+        for r_ in cands:
+            e_r = -e if r_ else e
+            st_r = -res[r_][0] if r_ else res[r_][0]
+            o = self._refine(gray, med, c, e_r, st_r)
+            if o is not None:
+                outs.append((o, r_))
+        if not outs:
+            return Detection(reason="not_found")
+        if len(outs) == 2:
+            # the shaped ends decide: the width profile of the wrong
+            # orientation fits the measured edge widths much worse
+            outs.sort(key=lambda o: -o[0][4].match)
+            margin = outs[0][0][4].match / max(outs[1][0][4].match, 1e-3)
+            if head_prior is not None and margin < 1.3:
+                hp = [np.hypot(*(o[0][0] + (o[0][1] + o[0][2] * L) * o[0][3] - head_prior))
+                      for o in outs]
+                if hp[1] < hp[0]:
+                    outs.reverse()
+                    margin = 1.0 / margin
+        (c, s_t, scale, e, fit, s, colv), _ = outs[0]
+        tail = c + s_t * e
+        head = c + (s_t + scale * L) * e
+        det = Detection(orientation_margin=float(margin))
+        det.visible = visible_fraction(ctx, tail, head)
+        tail_seen = self._seen(s, colv, s_t, +1.0)
+        head_seen = self._seen(s, colv, s_t + scale * L, -1.0)
+        det.fit_rms = float(fit.rms / (2.0 * R))
+        det.length_px = float(scale * L)
+        if not (tail_seen or head_seen):
+            det.reason = "no_end_visible"
+            return det
+        if det.visible < MIN_AXIS_FRACTION:
+            det.reason = "too_little_visible"
+            return det
+        det.head_px, det.tail_px = head, tail
+        if det.visible >= 0.999 and tail_seen and head_seen:
+            det.cg_from = "ends"
+            if det.fit_rms > ctx.min_fit_quality or not 0.6 < fit.amp < 1.6:
+                det.reason = "poor_fit"
+            elif abs(scale - 1.0) > 0.05:
+                det.reason = "length_mismatch"
+            elif margin < 1.05 and head_prior is None:
+                det.reason = "orientation_unsure"
+            else:
+                det.ok = True
+                det.reason = ""
+            return det
+        det.cg_from = "nose_and_length" if head_seen else "tail_and_length"
+        det.reason = "partly_visible"
+        if det.fit_rms > ctx.min_fit_quality:
+            det.reason = "poor_fit"
+            det.cg_from = ""
+        return det
+
+    def _refine(self, gray, med, c, e, s_t):
+        """Pass 2 (module doc, step 4) for one orientation (head toward +s)."""
+        import cv2
+
+        body = self.ctx.body
+        L = body.length_px
+        R = body.r_max_px
+        t_half = 1.6 * R + 10
+        scale = 1.0
+        # pass 2: sub-pixel edges on a lightly smoothed frame, axis and width
+        src = cv2.GaussianBlur(gray, (0, 0), 1.0).astype(np.float32)
+        src[~np.isfinite(med)] = np.nan
+        fit = None
+        # the median filter of pass 1 cuts off the thin nose tip: each shaped
+        # end is first re-placed on the edges of the unfiltered frame
+        S, s, t = sample_strip(src, (0, 0), c, e, (s_t - 2 * R - 20, s_t + L + 2 * R + 20), t_half)
+        _, Gr = _ridge(S)
+        colv0 = np.isfinite(S).all(axis=0).astype(float)
+        dt_, dn_ = _end_offsets(body, Gr, t[0] + 0.5, s, colv0, s_t, scale)
+        if dt_ is not None and dn_ is not None:
+            s_t, scale = s_t + dt_, (scale * L + dn_ - dt_) / L
+        elif dt_ is not None:
+            s_t += dt_
+        elif dn_ is not None:
+            s_t += dn_
+        for it in range(REFINE_ITER):
+            S, s, t = sample_strip(src, (0, 0), c, e, (s_t - 2 * R - 6, s_t + scale * L + 2 * R + 6),
+                                   t_half)
+            u = (s - s_t) / scale
+            r_exp = 0.5 * scale * body.width(u)
+            fin = np.isfinite(S)
+            need = np.abs(t)[:, None] <= r_exp[None, :] + 4.0
+            colv = (fin | ~need).all(axis=0) & fin[np.argmin(np.abs(t))]
+            (lo, glo, plo), (hi, ghi, phi) = _edges_sub(S, t, r_exp, EDGE_WIN)
+            cyl = colv & (r_exp > 0.9 * R)
+            if cyl.sum() < 5:
+                cyl = colv & (r_exp > 3.0)
+            if cyl.sum() < 5:
+                return None
+            thr_lo = 0.3 * float(np.median(plo[cyl]))
+            thr_hi = 0.3 * float(np.median(phi[cyl]))
+            strong = colv & (plo > max(thr_lo, 1e-6)) & (phi > max(thr_hi, 1e-6))
+            sel = strong & (r_exp > 3.0)
+            if sel.sum() < 10:
+                return None
+            mid = 0.5 * (lo + hi)
+            a, b = _line_fit(s[sel], mid[sel], np.minimum(glo, ghi)[sel])
+            n = np.array([-e[1], e[0]])
+            ang = np.arctan(b)
+            c = c + a * n
+            e = np.cos(ang) * e + np.sin(ang) * n
+            # each edge on its own gives the half-width about the fitted axis
+            # (bubbles in front of one edge leave the other one usable)
+            ax_t = a + b * s
+            ok_lo = colv & (plo > max(thr_lo, 1e-6))
+            ok_hi = colv & (phi > max(thr_hi, 1e-6))
+            ss = np.concatenate([s, s])
+            ww = np.concatenate([np.where(ok_lo, 2.0 * (ax_t - lo), 0.0),
+                                 np.where(ok_hi, 2.0 * (hi - ax_t), 0.0)])
+            # only columns with an edge: a column beyond the fitted end that
+            # is still body would be held at zero width and pin the end
+            wv = np.concatenate([ok_lo & (r_exp > 2.0), ok_hi & (r_exp > 2.0)])
+            tail_seen = self._seen(s, colv, s_t, +1.0)
+            head_seen = self._seen(s, colv, s_t + scale * L, -1.0)
+            full = tail_seen and head_seen
+            f = fit_profile(body, ss, ww, wv, reverse=False, fix_scale=not full,
+                            init=(s_t, scale, 1.0), max_iter=8)
+            if f is None:
+                return None
+            fit = f
+            if DEBUG:
+                sh = s_t + scale * L
+                for j in np.flatnonzero(np.abs(s - sh) < 40)[::2]:
+                    if 0: print(f"{s[j]-sh:6.1f} rexp={r_exp[j]:5.1f} lo={ax_t[j]-lo[j]:5.1f}{'*' if ok_lo[j] else ' '} hi={hi[j]-ax_t[j]:5.1f}{'*' if ok_hi[j] else ' '} colv={colv[j]}")
+                pass
+            moved = abs(f.s_tail - s_t) + abs(f.scale - scale) * L
+            s_t, scale = f.s_tail, f.scale
+            if moved < 0.05 and abs(a) < 0.05 and it >= 1:
+                break
+        # orientation evidence: the share of the shaped-end columns in view
+        # (ogive, stern cone) whose two edges lie on the fitted profile
+        r_exp = 0.5 * scale * body.width((s - s_t) / scale)
+        ends_c = colv & (r_exp > 2.5) & (r_exp < 0.97 * R)
+        match = float((strong & ends_c).sum() / max(ends_c.sum(), 1))
+        fit.match = match
+        return c, s_t, scale, e, fit, s, colv
+
+    @staticmethod
+    def _seen(s, colv, s0, inward) -> bool:
+        x = inward * (s - s0)
+        near = (x >= -1.0) & (x <= 3.0)
+        return bool(near.any() and colv[near].all()) and s[0] <= s0 <= s[-1]
