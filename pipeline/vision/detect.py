@@ -119,6 +119,8 @@ class Detection:
     contrast: float = float("nan")        # body contrast C [grey levels], signed
     orientation_margin: float = float("nan")  # cost ratio wrong/right orientation
     cg_from: str = ""   # "ends", "nose_and_length", "tail_and_length" or "" (no CG)
+    alt: "Detection | None" = field(default=None, repr=False)  # the other orientation
+    support: float = float("nan")  # share of the body's edge columns on the fitted silhouette
 
 
 @dataclass

@@ -19,7 +19,7 @@ from pipeline.model.geometry import Shape
 from pipeline.vision.background import gain_and_noise, median_background, sparse_grid
 from pipeline.vision.detect import (BodyModel, Detection, FrameContext, FramePair,
                                     find_candidates, measure, reduction_factor)
-from pipeline.vision.underwater import UnderwaterTracker
+from pipeline.vision.underwater import UnderwaterTracker, orient_by_motion
 from pipeline.vision.video import FrameReader, fps_disagreement, probe
 
 COLUMNS = ["t_s", "frame", "head_x_mm", "head_y_mm", "tail_x_mm", "tail_y_mm",
@@ -321,6 +321,7 @@ def track_frames(frames, background: np.ndarray, camera: Camera, vehicle: Vehicl
     tracker = _Tracker(ctx)
     uw = UnderwaterTracker(ctx) if medium == "water" else None
     dets: list[tuple[int, Detection]] = []
+    held: list = []
     try:
         for k, img in frames:
             if img.shape != background.shape:
@@ -328,10 +329,17 @@ def track_frames(frames, background: np.ndarray, camera: Camera, vehicle: Vehicl
                                  f"{background.shape}")
             det = uw.step(k, img) if uw is not None else tracker.step(k, img, fore.bind(img))
             dets.append((k, det))
-            if sink is not None:
+            if sink is not None and uw is not None:
+                held.append((k, img))   # drawn once the orientation is settled
+            elif sink is not None:
                 sink.add(k, img, det)
             if progress is not None:
                 progress.update()
+        if uw is not None:
+            orient_by_motion(dets)
+            if sink is not None:
+                for (k, img), (_, det) in zip(held, dets):
+                    sink.add(k, img, det)
         if sink is not None:
             sink.close()
     except BaseException:

@@ -47,6 +47,8 @@ MIN_AXIS_FRACTION = 0.3   # visible fraction of the length needed for an axis
 CYLINDER_WEIGHT = 0.2     # template weight of the cylinder columns
 ORIENT_SURE = 3.0         # template score ratio above which one orientation is refined
 DEBUG = False
+SUPPORT_PX = 1.0          # px, an edge within this of the fitted silhouette supports it
+MIN_SUPPORT = 0.6         # share of supporting columns for a measurement to count
 RANSAC_TRIES = 60
 REFINE_ITER = 5           # sub-pixel passes (edge search window follows the fit)
 EDGE_WIN = 3.5            # px, edge search window about the fitted silhouette
@@ -99,6 +101,8 @@ def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int = 4):
     if lines is None:
         return []
     segs = lines.reshape(-1, 4).astype(float)[:80]
+    if DEBUG:
+        print("segs", len(segs), segs[:10], np.degrees(np.arctan2(segs[:10, 3] - segs[:10, 1], segs[:10, 2] - segs[:10, 0])))
     p0, p1 = segs[:, :2], segs[:, 2:]
     d = p1 - p0
     ln = np.hypot(d[:, 0], d[:, 1])
@@ -129,6 +133,16 @@ def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int = 4):
             c = s_mid * ea + 0.5 * (ti + tj) * n
             score = ov * (1.0 - abs(sep - 2 * R) / (2 * R))
             out.append((c, ea, float(score)))
+    # one edge may be invisible (the body's dark side against dark water, its
+    # lit side against the bright cloud): a long single edge gives two axis
+    # candidates, R to either side, scored below any pair
+    for i in np.argsort(-ln)[:4]:
+        if ln[i] < 0.2 * L:
+            break
+        n = np.array([-e[i][1], e[i][0]])
+        mid = 0.5 * (p0[i] + p1[i])
+        for sgn in (1.0, -1.0):
+            out.append((mid + sgn * R * n, e[i].copy(), float(0.25 * ln[i])))
     out.sort(key=lambda o: -o[2])
     # keep distinct axes only
     kept = []
@@ -350,6 +364,9 @@ class UnderwaterTracker:
         if pred is not None:
             h, t = pred
             det = self.measure(med, gray, (h + t) / 2.0, h - t, head_prior=h, window=True)
+            if det.head_px is not None and not self._plausible(det, pred) \
+                    and det.alt is not None and self._plausible(det.alt, pred):
+                det = _swap(det)
             if det.head_px is not None and self._plausible(det, pred):
                 return self._accept(k, det)
         best = None
@@ -358,8 +375,10 @@ class UnderwaterTracker:
                                window=False)
             if det.head_px is None:
                 continue
-            if pred is not None and not self._plausible(det, pred) and len(self.last) >= 2:
-                continue
+            if pred is not None and len(self.last) >= 2 and not self._plausible(det, pred):
+                if det.alt is None or not self._plausible(det.alt, pred):
+                    continue
+                det = _swap(det)
             key = (det.ok, det.cg_from != "", -det.fit_rms if np.isfinite(det.fit_rms) else -9)
             if best is None or key > best[0]:
                 best = (key, det)
@@ -435,7 +454,9 @@ class UnderwaterTracker:
             if hp[1] < hp[0]:
                 rv = order[1]
                 margin = 1.0 / margin
-        cands = [rv] if margin > ORIENT_SURE else [rv, not rv]
+        # both orientations are measured: the motion along the track decides
+        # in the end (:func:`orient_by_motion`), the profile and continuity here
+        cands = [rv, not rv]
         outs = []
         for r_ in cands:
             e_r = -e if r_ else e
@@ -456,7 +477,20 @@ class UnderwaterTracker:
                 if hp[1] < hp[0]:
                     outs.reverse()
                     margin = 1.0 / margin
-        (c, s_t, scale, e, fit, s, colv), _ = outs[0]
+        dets = [self._detection(o[0], margin if i == 0 else 1.0 / max(margin, 1e-9), head_prior)
+                for i, o in enumerate(outs)]
+        det = dets[0]
+        if len(dets) == 2 and dets[1].head_px is not None:
+            det.alt = dets[1]
+        return det
+
+    def _detection(self, o, margin, head_prior) -> Detection:
+        """Flags, visibility and ``cg_from`` of one refined orientation."""
+        ctx = self.ctx
+        body = ctx.body
+        L = body.length_px
+        R = body.r_max_px
+        c, s_t, scale, e, fit, s, colv = o
         tail = c + s_t * e
         head = c + (s_t + scale * L) * e
         det = Detection(orientation_margin=float(margin))
@@ -465,8 +499,12 @@ class UnderwaterTracker:
         head_seen = self._seen(s, colv, s_t + scale * L, -1.0)
         det.fit_rms = float(fit.rms / (2.0 * R))
         det.length_px = float(scale * L)
+        det.support = fit.support
         if not (tail_seen or head_seen):
             det.reason = "no_end_visible"
+            return det
+        if fit.support < MIN_SUPPORT:
+            det.reason = "no_support"
             return det
         if det.visible < MIN_AXIS_FRACTION:
             det.reason = "too_little_visible"
@@ -478,7 +516,7 @@ class UnderwaterTracker:
                 det.reason = "poor_fit"
             elif abs(scale - 1.0) > 0.05:
                 det.reason = "length_mismatch"
-            elif margin < 1.05 and head_prior is None:
+            elif margin < 1.05 and head_prior is None and det.alt is None:
                 det.reason = "orientation_unsure"
             else:
                 det.ok = True
@@ -530,14 +568,23 @@ class UnderwaterTracker:
                 cyl = colv & (r_exp > 3.0)
             if cyl.sum() < 5:
                 return None
-            thr_lo = 0.3 * float(np.median(plo[cyl]))
-            thr_hi = 0.3 * float(np.median(phi[cyl]))
-            strong = colv & (plo > max(thr_lo, 1e-6)) & (phi > max(thr_hi, 1e-6))
-            sel = strong & (r_exp > 3.0)
+            # one threshold for both edges: an edge that is faint all along
+            # (no contrast on that side) does not count anywhere
+            thr = 0.3 * max(float(np.median(plo[cyl])), float(np.median(phi[cyl])), 1e-6)
+            ok_lo = colv & (plo > thr)
+            ok_hi = colv & (phi > thr)
+            strong = ok_lo & ok_hi
+            # axis points: edge midpoints where both edges show; on the
+            # cylinder (radius known) a single edge gives the axis too
+            on_cyl = r_exp >= 0.97 * R * scale
+            one_lo = ok_lo & ~ok_hi & on_cyl
+            one_hi = ok_hi & ~ok_lo & on_cyl
+            sel = (strong & (r_exp > 3.0)) | one_lo | one_hi
             if sel.sum() < 10:
                 return None
-            mid = 0.5 * (lo + hi)
-            a, b = _line_fit(s[sel], mid[sel], np.minimum(glo, ghi)[sel])
+            mid = np.where(strong, 0.5 * (lo + hi), np.where(one_lo, lo + r_exp, hi - r_exp))
+            wgt = np.where(strong, np.minimum(glo, ghi), 0.5 * np.maximum(glo * one_lo, ghi * one_hi))
+            a, b = _line_fit(s[sel], mid[sel], wgt[sel])
             n = np.array([-e[1], e[0]])
             ang = np.arctan(b)
             c = c + a * n
@@ -545,8 +592,6 @@ class UnderwaterTracker:
             # each edge on its own gives the half-width about the fitted axis
             # (bubbles in front of one edge leave the other one usable)
             ax_t = a + b * s
-            ok_lo = colv & (plo > max(thr_lo, 1e-6))
-            ok_hi = colv & (phi > max(thr_hi, 1e-6))
             ss = np.concatenate([s, s])
             ww = np.concatenate([np.where(ok_lo, 2.0 * (ax_t - lo), 0.0),
                                  np.where(ok_hi, 2.0 * (hi - ax_t), 0.0)])
@@ -576,6 +621,13 @@ class UnderwaterTracker:
         ends_c = colv & (r_exp > 2.5) & (r_exp < 0.97 * R)
         match = float((strong & ends_c).sum() / max(ends_c.sum(), 1))
         fit.match = match
+        # support: share of the body columns in view whose edge lies on the
+        # fitted silhouette (the better side: one side may show no contrast)
+        body_c = colv & (r_exp > 2.5)
+        nb = max(int(body_c.sum()), 1)
+        on_lo = ok_lo & (np.abs((ax_t - lo) - r_exp) < SUPPORT_PX)
+        on_hi = ok_hi & (np.abs((hi - ax_t) - r_exp) < SUPPORT_PX)
+        fit.support = float(max((on_lo & body_c).sum(), (on_hi & body_c).sum()) / nb)
         return c, s_t, scale, e, fit, s, colv
 
     @staticmethod
@@ -583,3 +635,66 @@ class UnderwaterTracker:
         x = inward * (s - s0)
         near = (x >= -1.0) & (x <= 3.0)
         return bool(near.any() and colv[near].all()) and s[0] <= s0 <= s[-1]
+
+
+def _swap(det: Detection) -> Detection:
+    """The other orientation of a detection, carrying this one as its ``alt``."""
+    alt = det.alt
+    det.alt = None
+    alt.alt = det
+    return alt
+
+
+def _seen_point(det: Detection) -> np.ndarray:
+    if det.cg_from == "nose_and_length":
+        return det.head_px
+    if det.cg_from == "tail_and_length":
+        return det.tail_px
+    return 0.5 * (det.head_px + det.tail_px)
+
+
+def orient_by_motion(dets: list) -> int:
+    """Fix the orientation of whole runs of frames by the direction of motion.
+
+    A body entering the water moves nose first: between two frames its
+    measured point (the visible end, or the mid-point) moves along tail ->
+    head. ``dets`` is the list of ``(frame, Detection)``; a run is a sequence
+    of measured frames whose axis keeps its sense. Where the summed motion
+    along the axis of a run is negative, every detection of the run is
+    replaced by its other orientation (``Detection.alt``). Returns the number
+    of detections swapped.
+    """
+    runs, cur = [], []
+    prev = None
+    for i, (k, d) in enumerate(dets):
+        if d.head_px is None:
+            if cur:
+                runs.append(cur)
+            cur, prev = [], None
+            continue
+        u = d.head_px - d.tail_px
+        if prev is not None and float(u @ (prev.head_px - prev.tail_px)) < 0:
+            runs.append(cur)
+            cur = []
+        cur.append(i)
+        prev = d
+    if cur:
+        runs.append(cur)
+    swapped = 0
+    for run in runs:
+        if len(run) < 2:
+            continue
+        vote = 0.0
+        for i, j in zip(run[:-1], run[1:]):
+            di, dj = dets[i][1], dets[j][1]
+            u = di.head_px - di.tail_px
+            u = u / np.hypot(*u)
+            if di.cg_from != dj.cg_from:
+                continue   # a different end in view: no common point
+            vote += float((_seen_point(dj) - _seen_point(di)) @ u)
+        if vote < 0 and all(dets[i][1].alt is not None for i in run):
+            for i in run:
+                k, d = dets[i]
+                dets[i] = (k, _swap(d))
+                swapped += 1
+    return swapped
