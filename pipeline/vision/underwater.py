@@ -47,11 +47,13 @@ MIN_AXIS_FRACTION = 0.3   # visible fraction of the length needed for an axis
 CYLINDER_WEIGHT = 0.2     # template weight of the cylinder columns
 ORIENT_SURE = 3.0         # template score ratio above which one orientation is refined
 DEBUG = False
+FACE_REACH = 4.0          # px, largest correction of the tail station by the stern face
+FACE_PEAK = 1.8          # the face peak of |dS/ds| over the median of its neighbourhood
 SUPPORT_PX = 1.0          # px, an edge within this of the fitted silhouette supports it
 MIN_SUPPORT = 0.6         # share of supporting columns for a measurement to count
 RANSAC_TRIES = 60
-REFINE_ITER = 5           # sub-pixel passes (edge search window follows the fit)
-EDGE_WIN = 3.5            # px, edge search window about the fitted silhouette
+REFINE_ITER = 8           # sub-pixel passes (edge search window follows the fit)
+EDGE_WIN = 2.5            # px, edge search window about the fitted silhouette
 PLAUSIBLE = 0.25          # both ends within this fraction of L of the prediction
 
 
@@ -309,6 +311,34 @@ def _end_offsets(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
                 d += float(np.clip(0.5 * (sc[k - 1] - sc[k + 1]) / den, -0.5, 0.5))
         out.append(float(d))
     return out[0], out[1]
+
+
+def _face_station(src: np.ndarray, c: np.ndarray, e: np.ndarray, s_t: float,
+                  r_face: float, reach: float = 6.0) -> float | None:
+    """Sub-pixel station of the stern face: steepest grey-level change along the axis.
+
+    ``|dS/ds|`` is averaged over the rows the face covers (``|t| < 0.7 r_face``;
+    per-row magnitudes, so a face brighter than the water on one side and
+    darker on the other still adds up) within ``reach`` px of ``s_t``. None
+    when part of it is out of view or no clear peak stands out.
+    """
+    if r_face < 3.0:
+        return None
+    S, s, t = sample_strip(src, (0, 0), c, e, (s_t - reach - 2, s_t + reach + 2), 0.7 * r_face)
+    S = S[np.abs(t) <= 0.7 * r_face]
+    if not np.isfinite(S).all():
+        return None
+    g = np.abs(np.diff(S, axis=1)).mean(axis=0)      # between columns j and j+1
+    sg = s[:-1] + 0.5
+    k = int(np.argmax(g))
+    if k == 0 or k == g.size - 1:
+        return None
+    others = np.delete(g, [k - 1, k, k + 1])
+    if not g[k] > FACE_PEAK * np.median(others):
+        return None
+    den = g[k - 1] - 2 * g[k] + g[k + 1]
+    off = 0.5 * (g[k - 1] - g[k + 1]) / den if den < 0 else 0.0
+    return float(sg[k] + np.clip(off, -0.5, 0.5))
 
 
 def _edges_sub(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = 2.5):
@@ -615,6 +645,16 @@ class UnderwaterTracker:
             s_t, scale = f.s_tail, f.scale
             if moved < 0.05 and abs(a) < 0.05 and it >= 1:
                 break
+        # the flat stern face is an edge across the axis: where it is in view
+        # its steepest change along the axis places the tail directly
+        sf = _face_station(src, c, e, s_t, body.r_tail_px * scale)
+        if DEBUG:
+            print("face", sf, s_t)
+        if sf is not None and abs(sf - s_t) < FACE_REACH:
+            s_h = s_t + scale * L
+            if self._seen(s, colv, s_h, -1.0):
+                scale = (s_h - sf) / L
+            s_t = sf
         # orientation evidence: the share of the shaped-end columns in view
         # (ogive, stern cone) whose two edges lie on the fitted profile
         r_exp = 0.5 * scale * body.width((s - s_t) / scale)
