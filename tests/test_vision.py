@@ -161,7 +161,16 @@ def _synth_accuracy(name, seed, cam_name, every):
     swap = np.hypot(df.head_x_mm - T.tail_x_mm, df.head_y_mm - T.tail_y_mm).to_numpy() / mpp < eh
     es = (df.slope_deg - T.slope_deg).to_numpy()
     ok = df["ok"].to_numpy() == 1
-    return dict(full=int(full.sum()), ok_frac=float(ok[full].mean()),
+    ec = np.hypot(df.cg_x_mm - T.cg_x_mm, df.cg_y_mm - T.cg_y_mm).to_numpy()
+    part = ~full & (df["cg_from"].to_numpy() == "nose_and_length")
+    part_ok = bool(part.any())
+    return dict(full=int(full.sum()), ok_frac=float(ok[full].mean()) if full.any() else 0.0,
+                part=int(part.sum()),
+                part_ok_rows=int(np.sum(ok[part])),
+                part_slope_rms=float(np.sqrt(np.mean(es[part] ** 2))) if part_ok else np.nan,
+                part_cg_rms_mm=float(np.sqrt(np.mean(ec[part] ** 2))) if part_ok else np.nan,
+                part_head_rms=float(np.sqrt(np.mean(eh[part] ** 2))) if part_ok else np.nan,
+                part_swaps=int(np.sum(swap[part])),
                 head_rms=float(np.sqrt(np.nanmean(eh[full] ** 2))),
                 tail_rms=float(np.sqrt(np.nanmean(et[full] ** 2))),
                 slope_rms=float(np.sqrt(np.nanmean(es[full] ** 2))),
@@ -179,9 +188,49 @@ def test_onshore_accuracy_on_synthetic_runs(name, seed):
     assert m["ok_frac"] >= 0.9, m   # 98 % of ~13 frames would allow no miss; see docs
 
 
-@pytest.mark.xfail(strict=False, reason="under water with bubbles and reflection the targets "
-                                        "are not met yet (docs/tracking.md, known limits)")
+@pytest.mark.xfail(strict=False, reason="under water (paper seed 0, every 2nd frame, 13 fully "
+                                        "visible frames): head 0.64 px, tail 1.35 px, slope "
+                                        "0.06 deg, ok on 92 %; the tail in the bubbles at the "
+                                        "surface misses the 1 px target (docs/tracking.md)")
 def test_underwater_accuracy_on_synthetic_runs():
-    m = _synth_accuracy("paper", 0, "underwater", 10)
+    # oracle: synth truth rows; tolerances: the accuracy targets (not loosened)
+    m = _synth_accuracy("paper", 0, "underwater", 4)
     assert m["swaps"] == 0
     assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m
+    assert m["ok_frac"] >= 0.98, m
+
+
+@pytest.mark.parametrize("name,seed", [("steep", 0), ("paper", 1)])
+def test_underwater_partly_visible_rows_from_the_nose(name, seed):
+    # oracle: synth truth rows. Rows with the nose in view and the tail out of
+    # view (or above the surface) give the CG from the nose and the known
+    # length: ok = 0, cg_from = nose_and_length. Tolerances: the slope
+    # target (0.3 deg) and head target (1 px, with margin 1.5 px for a nose in
+    # the bubble cloud); CG: 1.5 px at the nose plus the 0.3 deg slope target
+    # over the nose-to-CG distance (0.92 m): 1.5 * 2.5 + 4.8 = 8.6 mm -> 9 mm
+    m = _synth_accuracy(name, seed, "underwater", 4)
+    assert m["part"] >= 6, m
+    assert m["part_ok_rows"] == 0
+    assert m["part_swaps"] == 0 and m["swaps"] == 0, m
+    assert m["part_slope_rms"] < 0.3, m
+    assert m["part_head_rms"] < 1.5, m
+    assert m["part_cg_rms_mm"] < 9.0, m
+
+
+def test_orientation_of_a_run_follows_the_motion():
+    # oracle: a body moving along +u by 5 px a frame has its nose toward +u; a
+    # run measured the wrong way round is replaced by its other orientation
+    from pipeline.vision.detect import Detection
+    from pipeline.vision.underwater import orient_by_motion
+
+    dets = []
+    for k in range(4):
+        tail = np.array([100.0 + 5 * k, 50.0])
+        head = tail + np.array([200.0, 0.0])
+        right = Detection(head_px=head, tail_px=tail, ok=True, reason="", cg_from="ends")
+        wrong = Detection(head_px=tail.copy(), tail_px=head.copy(), ok=True, reason="",
+                          cg_from="ends", alt=right)
+        dets.append((k, wrong))
+    assert orient_by_motion(dets) == 4
+    assert all(d.head_px[0] > d.tail_px[0] for _, d in dets)
+    assert orient_by_motion(dets) == 0   # already right: nothing changes

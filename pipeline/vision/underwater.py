@@ -50,6 +50,7 @@ DEBUG = False
 FACE_REACH = 4.0          # px, largest correction of the tail station by the stern face
 FACE_PEAK = 1.8          # the face peak of |dS/ds| over the median of its neighbourhood
 SUPPORT_PX = 1.0          # px, an edge within this of the fitted silhouette supports it
+MIN_END_SUPPORT = 0.5     # the same for the columns of one shaped end (ogive, stern cone)
 MIN_SUPPORT = 0.6         # share of supporting columns for a measurement to count
 RANSAC_TRIES = 60
 REFINE_ITER = 8           # sub-pixel passes (edge search window follows the fit)
@@ -530,6 +531,11 @@ class UnderwaterTracker:
         det.fit_rms = float(fit.rms / (2.0 * R))
         det.length_px = float(scale * L)
         det.support = fit.support
+        # an end counts as seen only where its narrowing profile is on the edges
+        if tail_seen and not fit.sup_tail >= MIN_END_SUPPORT:
+            tail_seen = False
+        if head_seen and not fit.sup_head >= MIN_END_SUPPORT:
+            head_seen = False
         if not (tail_seen or head_seen):
             det.reason = "no_end_visible"
             return det
@@ -668,6 +674,14 @@ class UnderwaterTracker:
         on_lo = ok_lo & (np.abs((ax_t - lo) - r_exp) < SUPPORT_PX)
         on_hi = ok_hi & (np.abs((hi - ax_t) - r_exp) < SUPPORT_PX)
         fit.support = float(max((on_lo & body_c).sum(), (on_hi & body_c).sum()) / nb)
+        # each shaped end on its own (an end placed on the cylinder finds
+        # edges at the full radius, not on its narrowing profile)
+        u_rel = (s - s_t) / (scale * L)
+        on_any = on_lo | on_hi
+        for name, part in (("sup_tail", u_rel < 0.5), ("sup_head", u_rel >= 0.5)):
+            cols = ends_c & part
+            setattr(fit, name, float((on_any & cols).sum() / cols.sum()) if cols.sum() >= 4
+                    else float("nan"))
         return c, s_t, scale, e, fit, s, colv
 
     @staticmethod
