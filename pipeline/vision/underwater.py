@@ -55,7 +55,7 @@ MIN_SUPPORT = 0.6         # share of supporting columns for a measurement to cou
 RANSAC_TRIES = 60
 REFINE_ITER = 8           # sub-pixel passes (edge search window follows the fit)
 EDGE_WIN = 2.5            # px, edge search window about the fitted silhouette
-PLAUSIBLE = 0.25          # both ends within this fraction of L of the prediction
+PLAUSIBLE = 0.06          # both ends within this fraction of L of the prediction
 
 
 def preprocess(gray: np.ndarray, usable_rows: tuple[float, float]) -> np.ndarray:
@@ -715,8 +715,9 @@ def orient_by_motion(dets: list) -> int:
     head. ``dets`` is the list of ``(frame, Detection)``; a run is a sequence
     of measured frames whose axis keeps its sense. Where the summed motion
     along the axis of a run is negative, every detection of the run is
-    replaced by its other orientation (``Detection.alt``). Returns the number
-    of detections swapped.
+    replaced by its other orientation (``Detection.alt``; a detection without
+    one is dropped, ``reason = orientation_unsure``). Returns the number of
+    detections swapped.
     """
     runs, cur = [], []
     prev = None
@@ -746,9 +747,13 @@ def orient_by_motion(dets: list) -> int:
             if di.cg_from != dj.cg_from:
                 continue   # a different end in view: no common point
             vote += float((_seen_point(dj) - _seen_point(di)) @ u)
-        if vote < 0 and all(dets[i][1].alt is not None for i in run):
+        if vote < 0:
             for i in run:
                 k, d = dets[i]
-                dets[i] = (k, _swap(d))
-                swapped += 1
+                if d.alt is not None:
+                    dets[i] = (k, _swap(d))
+                    swapped += 1
+                else:
+                    # measured the wrong way round, the other way not at all
+                    dets[i] = (k, Detection(reason="orientation_unsure", visible=d.visible))
     return swapped
