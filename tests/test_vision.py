@@ -189,12 +189,12 @@ def test_onshore_accuracy_on_synthetic_runs(name, seed):
 
 
 @pytest.mark.xfail(strict=False, reason="under water (paper seed 0, every 2nd frame, 13 fully "
-                                        "visible frames): head 0.64 px, tail 1.35 px, slope "
-                                        "0.06 deg, ok on 92 %; the tail in the bubbles at the "
+                                        "visible frames): head 0.64 px, tail 1.36 px, slope "
+                                        "0.04 deg, ok on 92 %; the tail in the bubbles at the "
                                         "surface misses the 1 px target (docs/tracking.md)")
 def test_underwater_accuracy_on_synthetic_runs():
     # oracle: synth truth rows; tolerances: the accuracy targets (not loosened)
-    m = _synth_accuracy("paper", 0, "underwater", 4)
+    m = _synth_accuracy("paper", 0, "underwater", 2)
     assert m["swaps"] == 0
     assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m
     assert m["ok_frac"] >= 0.98, m

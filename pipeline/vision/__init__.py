@@ -7,7 +7,7 @@ Library API
 
         t_s, frame, head_x_mm, head_y_mm, tail_x_mm, tail_y_mm,
         cg_x_mm, cg_y_mm, slope_deg, ok,
-        reason, visible, length_mm, head_u_px, head_v_px, tail_u_px,
+        reason, cg_from, visible, length_mm, head_u_px, head_v_px, tail_u_px,
         tail_v_px, fit_rms, contrast
 
     ``camera`` is a :class:`pipeline.config.Camera`, ``vehicle`` a
@@ -23,7 +23,12 @@ Library API
     ``not_found``, ``no_contrast``, ``poor_fit``, ``length_mismatch``,
     ``orientation_unsure``); numbers are given where one end could still be
     measured (``partly_visible``) and, flagged ``poor_fit``, where the width
-    profile did not fit (do not use those).
+    profile did not fit (do not use those). ``cg_from`` says how the CG was
+    obtained: ``ends`` (both ends measured), ``nose_and_length`` or
+    ``tail_and_length`` (one end measured, the other and the CG from the
+    known length along the measured axis), empty where nothing was measured.
+    Under water the measurement uses the silhouette edges only
+    (:mod:`pipeline.vision.underwater`).
     ``df.attrs``: ``frames_decoded``, ``frames_in_header``, ``fps_file``,
     ``every``, ``medium``, ``warnings`` (fps disagreement, truncation).
 ``track_frames(frames, background, camera, vehicle)``
