@@ -605,9 +605,24 @@ def track_shift_s(es: dict) -> float:
     return float(es.get("t_in_s", 0.0)) if es.get("source") == "measured" else 0.0
 
 
-def read_track_ok(path: Path, what: str):
-    df = read_csv(path, what, TRACK_COLUMNS)
-    return df[df["ok"] == 1]
+# Rows of a partly visible body whose CG the tracker placed from one measured
+# end, the measured axis and the known length (``cg_from`` column of track.csv):
+# the paper's own method under water, where the view rarely holds the whole body.
+PARTIAL_CG_FROM = ("nose_and_length", "tail_and_length")
+
+
+def usable_rows(df, partial: bool = False):
+    """The rows of a track to compare with: ``ok = 1``; with ``partial``, also the
+    partly visible rows whose CG was placed from one end and the known length."""
+    keep = df["ok"] == 1
+    if partial and "cg_from" in df.columns:
+        finite = np.isfinite(df[["cg_x_mm", "cg_y_mm", "slope_deg"]].to_numpy(float)).all(axis=1)
+        keep = keep | (df["cg_from"].isin(PARTIAL_CG_FROM) & finite)
+    return df[keep]
+
+
+def read_track_ok(path: Path, what: str, partial: bool = False):
+    return usable_rows(read_csv(path, what, TRACK_COLUMNS), partial)
 
 
 def data_sources(cfg: RunConfig, es: dict, paths: Paths) -> dict[str, dict]:
@@ -615,7 +630,8 @@ def data_sources(cfg: RunConfig, es: dict, paths: Paths) -> dict[str, dict]:
 
     ``reference``: the run's reference table (its X direction inferred later
     against the simulation: see :func:`pipeline.compare.infer_travel`);
-    ``track``: the ``ok`` rows of the underwater track.
+    ``track``: the usable rows of the underwater track (``ok`` rows and rows whose
+    CG was placed from one end and the known length: :func:`usable_rows`).
     """
     out = {}
     if cfg.reference.table is not None:
@@ -625,7 +641,7 @@ def data_sources(cfg: RunConfig, es: dict, paths: Paths) -> dict[str, dict]:
                             "slope_deg": ref["slope_deg"].to_numpy(float), "shift": 0.0,
                             "travel": None, "file": cfg.reference.table}
     if "underwater" in cfg.cameras:
-        tr = read_track_ok(paths.p("track_underwater.csv"), "underwater track")
+        tr = read_track_ok(paths.p("track_underwater.csv"), "underwater track", partial=True)
         if len(tr) >= 2:
             out["track"] = {"t_s": tr["t_s"].to_numpy(float), "x_mm": tr["cg_x_mm"].to_numpy(float),
                             "y_mm": tr["cg_y_mm"].to_numpy(float),
@@ -757,6 +773,14 @@ def _track_vs_truth(track_csv: Path, truth_csv: Path, cam) -> dict | None:
                     "tail_rms_px": float(np.sqrt(np.mean(et ** 2))),
                     "slope_rms_deg": float(np.sqrt(np.mean(
                         (meas["slope_deg"] - meas["slope_deg_true"]) ** 2)))})
+    part = usable_rows(m, partial=True)
+    part = part[part["ok"] != 1]
+    if not part.empty and "cg_x_mm_true" in part.columns:
+        ecg = np.hypot(part["cg_x_mm"] - part["cg_x_mm_true"], part["cg_y_mm"] - part["cg_y_mm_true"])
+        out.update({"partial_rows": int(len(part)),
+                    "partial_cg_rms_mm": float(np.sqrt(np.mean(ecg ** 2))),
+                    "partial_slope_rms_deg": float(np.sqrt(np.mean(
+                        (part["slope_deg"] - part["slope_deg_true"]) ** 2)))})
     return out
 
 
@@ -1010,7 +1034,7 @@ def report_context(cfg: RunConfig, paths: Paths) -> dict:
         mc["paths_y_m"] = pth["y_m"].to_numpy(float).reshape(k, -1)
     track_uw = None
     if paths.p("track_underwater.csv").is_file() and "underwater" in cfg.cameras:
-        tr = read_track_ok(paths.p("track_underwater.csv"), "underwater track")
+        tr = read_track_ok(paths.p("track_underwater.csv"), "underwater track", partial=True)
         track_uw = pd.DataFrame({"t_s": tr["t_s"] - track_shift_s(es), "slope_deg": tr["slope_deg"]})
     onshore = None
     if es.get("source") == "measured" and paths.p("track_onshore.csv").is_file():

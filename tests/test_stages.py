@@ -179,3 +179,21 @@ def test_compare_wires_the_underwater_track_with_its_time_shift(tmp_path):
     assert comp["verdict"]["checks"][0]["name"] == "track.slope_rms_deg"
     assert comp["verdict"]["passed"] is True
     assert comp["simulated_peaks"]["radial"]["time_s"] == pytest.approx(np.pi / 40, abs=1e-4)
+
+
+def test_usable_rows_take_partly_visible_rows_placed_from_one_end():
+    import numpy as np
+    import pandas as pd
+
+    from pipeline.stages import usable_rows
+
+    df = pd.DataFrame({
+        "ok": [1, 0, 0, 0, 0],
+        "cg_from": ["ends", "nose_and_length", "tail_and_length", "nose_and_length", np.nan],
+        "cg_x_mm": [1.0, 2.0, 3.0, np.nan, 5.0],
+        "cg_y_mm": [1.0, 2.0, 3.0, 4.0, 5.0],
+        "slope_deg": [60.0, 61.0, 62.0, 63.0, 64.0],
+    })
+    assert list(usable_rows(df).index) == [0]
+    # a partial row counts only with a finite CG and slope; unmeasured rows never
+    assert list(usable_rows(df, partial=True).index) == [0, 1, 2]
