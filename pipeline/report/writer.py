@@ -210,6 +210,11 @@ def truth_rows(comp: dict) -> list[list[str]]:
                          f"{r['frames_full_view']} frames in full view"])
             rows.append([f"{cam} track: slope RMS [deg]", fmt(r.get("slope_rms_deg"), 3), "0",
                          "-", f"ok on {100 * r['ok_fraction_full_view']:.0f} % of them"])
+            if r.get("partial_rows"):
+                rows.append([f"{cam} track, partly visible: CG / slope RMS [mm / deg]",
+                             f"{fmt(r['partial_cg_rms_mm'], 1)} / "
+                             f"{fmt(r['partial_slope_rms_deg'], 3)}", "0", "-",
+                             f"{r['partial_rows']} rows, CG from one end + length"])
     for chan, p in ((t.get("accel") or {}).items()):
         rows.append([f"accelerometer {chan} peak [g]", fmt(p["sim_g"], 2), fmt(p["data_g"], 2),
                      fmt(p["error_g"], 2), f"time error {fmt(p['time_error_s'], 4)} s"])
