@@ -29,6 +29,14 @@ the cloud's. What stays is the geometry of the silhouette:
    end out of view). Columns where an edge is hidden (bubbles in front of it)
    do not count.
 
+5. **Checks and orientation.** A measurement counts only where most body
+   columns in view have an edge on the fitted silhouette, and an end only
+   where its narrowing profile does. Both orientations are measured; within
+   a frame the profile and continuity choose, over the track the motion does
+   (:func:`orient_by_motion`: the body moves nose first). Between frames
+   the ends predicted from the last two measurements seed the measurement,
+   kept only within ``PLAUSIBLE`` of the length of the prediction.
+
 ``cg_from`` of the result: ``ends`` (both ends measured),
 ``nose_and_length`` (the nose measured, the tail and CG from the known
 length along the measured axis) or ``tail_and_length``.
@@ -46,7 +54,6 @@ RIDGE_WIN = 9             # px across the axis: local mean removed from the grad
 MIN_AXIS_FRACTION = 0.3   # visible fraction of the length needed for an axis
 CYLINDER_WEIGHT = 0.2     # template weight of the cylinder columns
 ORIENT_SURE = 3.0         # template score ratio above which one orientation is refined
-DEBUG = False
 FACE_REACH = 4.0          # px, largest correction of the tail station by the stern face
 FACE_PEAK = 1.8          # the face peak of |dS/ds| over the median of its neighbourhood
 SUPPORT_PX = 1.0          # px, an edge within this of the fitted silhouette supports it
@@ -104,8 +111,6 @@ def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int = 4):
     if lines is None:
         return []
     segs = lines.reshape(-1, 4).astype(float)[:80]
-    if DEBUG:
-        print("segs", len(segs), segs[:10], np.degrees(np.arctan2(segs[:10, 3] - segs[:10, 1], segs[:10, 2] - segs[:10, 0])))
     p0, p1 = segs[:, :2], segs[:, 2:]
     d = p1 - p0
     ln = np.hypot(d[:, 0], d[:, 1])
@@ -387,9 +392,9 @@ class UnderwaterTracker:
         return h2 + a * (h2 - h1), t2 + a * (t2 - t1)
 
     def step(self, k: int, gray: np.ndarray) -> Detection:
+        """Measure frame ``k`` (grey uint8): prediction first, else the line-pair search."""
         ctx = self.ctx
         body = ctx.body
-        L = body.length_px
         med = preprocess(gray, ctx.usable_rows)
         pred = self.predict(k)
         if pred is not None:
@@ -430,8 +435,6 @@ class UnderwaterTracker:
     def measure(self, med, gray, center, direction, head_prior=None, window=False) -> Detection:
         """Measure around an axis estimate; ``window``: the estimate is a prediction
         (center = mid-point of predicted head and tail, direction tail -> head)."""
-        import cv2
-
         ctx = self.ctx
         body = ctx.body
         L = body.length_px
@@ -449,8 +452,6 @@ class UnderwaterTracker:
         _, Gr = _ridge(S)
         tg0 = t[0] + 0.5
         ab = _pair_axis(Gr, tg0, s, colv, R)
-        if DEBUG:
-            print("pair axis", ab)
         if ab is not None:
             # re-sample on the corrected axis
             n = np.array([-e[1], e[0]])
@@ -467,7 +468,7 @@ class UnderwaterTracker:
                 # predicted tail at s = -L/2 (head toward +s)
                 st_pred = -0.5 * L if not rv else 0.5 * L
                 win = (st_pred - 0.15 * L, st_pred + 0.15 * L)
-            st, sc, cnt = _template_search(body, Gr, tg0, s, colv, rv, win)
+            st, sc, _ = _template_search(body, Gr, tg0, s, colv, rv, win)
             if st.size == 0:
                 continue
             i = int(np.argmax(sc))
@@ -642,11 +643,6 @@ class UnderwaterTracker:
             if f is None:
                 return None
             fit = f
-            if DEBUG:
-                sh = s_t + scale * L
-                for j in np.flatnonzero(np.abs(s - sh) < 40)[::2]:
-                    if 0: print(f"{s[j]-sh:6.1f} rexp={r_exp[j]:5.1f} lo={ax_t[j]-lo[j]:5.1f}{'*' if ok_lo[j] else ' '} hi={hi[j]-ax_t[j]:5.1f}{'*' if ok_hi[j] else ' '} colv={colv[j]}")
-                pass
             moved = abs(f.s_tail - s_t) + abs(f.scale - scale) * L
             s_t, scale = f.s_tail, f.scale
             if moved < 0.05 and abs(a) < 0.05 and it >= 1:
@@ -654,8 +650,6 @@ class UnderwaterTracker:
         # the flat stern face is an edge across the axis: where it is in view
         # its steepest change along the axis places the tail directly
         sf = _face_station(src, c, e, s_t, body.r_tail_px * scale)
-        if DEBUG:
-            print("face", sf, s_t)
         if sf is not None and abs(sf - s_t) < FACE_REACH:
             s_h = s_t + scale * L
             if self._seen(s, colv, s_h, -1.0):
