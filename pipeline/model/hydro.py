@@ -65,6 +65,23 @@ Q_R2_0, Q_R2_1, Q_R2_2, Q_R1_0, Q_R1_1, Q_R1_2, Q_R1_3 = range(7)
 _POWERS = ((2, 0), (2, 1), (2, 2), (1, 0), (1, 1), (1, 2), (1, 3))
 
 
+def _cubic_rows(c: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The 7 cumulative integrals from their per-panel cubic coefficients c (28, N)
+    at offsets t (N,) into the panels: Horner's scheme, in place."""
+    f = c[21:28] * t
+    f += c[14:21]
+    f *= t
+    f += c[7:14]
+    f *= t
+    f += c[0:7]
+    return f
+
+
+def _r2_rows(c: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """R(x)^2, the derivative of the int R^2 row of :func:`_cubic_rows`."""
+    return c[7 + Q_R2_0] + t * (2.0 * c[14 + Q_R2_0] + 3.0 * t * c[21 + Q_R2_0])
+
+
 class ImmersionTables:
     """Cumulative strip integrals of a shape, interpolated in O(1).
 
@@ -181,16 +198,10 @@ class ImmersionTables:
             g += c[0:4]
             return f
         c = np.take(self._coef_rows, i, axis=1)           # (28, N), contiguous rows
-        f = c[21:28] * t                                  # Horner, in place
-        f += c[14:21]
-        f *= t
-        f += c[7:14]
-        f *= t
-        f += c[0:7]
+        f = _cubic_rows(c, t)
         if not with_r2:
             return f
-        r2 = c[7 + Q_R2_0] + t * (2.0 * c[14 + Q_R2_0] + 3.0 * t * c[21 + Q_R2_0])
-        return f, r2
+        return f, _r2_rows(c, t)
 
     def eval_rows_and(self, x: np.ndarray, extra: np.ndarray):
         """:meth:`eval_rows` at x with R(x)^2, and the rows at a few more stations.
@@ -209,15 +220,8 @@ class ImmersionTables:
         i = self._panel(xx)
         t = xx - self.nodes[i]
         c = np.take(self._coef_rows, i, axis=1)           # (28, N + K)
-        f = c[21:28] * t                                  # Horner, in place
-        f += c[14:21]
-        f *= t
-        f += c[7:14]
-        f *= t
-        f += c[0:7]
-        ta = t[:n]
-        r2 = c[7 + Q_R2_0, :n] + ta * (2.0 * c[14 + Q_R2_0, :n] + 3.0 * ta * c[21 + Q_R2_0, :n])
-        return f[:, :n], r2, f[:, n:]
+        f = _cubic_rows(c, t)
+        return f[:, :n], _r2_rows(c[:, :n], t[:n]), f[:, n:]
 
     def _locate(self, x):
         x = np.clip(np.asarray(x, float), 0.0, self.length_m)
