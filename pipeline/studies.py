@@ -481,6 +481,20 @@ def _label(kind: str, a0: float, w0: float) -> str:
     return f"α0 = {a0:+g}°" if kind == "alpha" else f"ω0 = {w0:+g}°/s"
 
 
+def _write_cases_and_summary(out: Path, cs: CaseSet, summary) -> list[Path]:
+    """One CSV per case under ``out/cases/`` and ``out/summary.csv``; returns the paths."""
+    from pipeline.ioutil import write_csv
+
+    paths = []
+    for i in range(cs.n):
+        p = out / "cases" / f"{cs.names[i]}.csv"
+        write_csv(p, case_frame(cs, i))
+        paths.append(p)
+    write_csv(out / "summary.csv", summary)
+    paths.append(out / "summary.csv")
+    return paths
+
+
 def _plot_cases(cs: CaseSet, labels: list[str]) -> list[dict]:
     idx = cs.overturn_index
     out = []
@@ -526,19 +540,14 @@ def _clean_out(out: Path, keep: set[str]) -> None:
 def write_sweep(out_dir, res: SweepResult) -> list[Path]:
     """Write the CSVs, figures, HTML and PDF of a sweep; returns the paths written."""
     from pipeline import studies_report as rep
-    from pipeline.ioutil import write_csv, write_json
+    from pipeline.ioutil import write_json
 
     out = Path(out_dir)
     cs = res.cases
     written = []
     names = {f"{n}.csv" for n in cs.names}
     _clean_out(out, names)
-    for i in range(cs.n):
-        p = out / "cases" / f"{cs.names[i]}.csv"
-        write_csv(p, case_frame(cs, i))
-        written.append(p)
-    write_csv(out / "summary.csv", res.summary)
-    written.append(out / "summary.csv")
+    written += _write_cases_and_summary(out, cs, res.summary)
     labels = [_label(res.kind, a, w) for a, w in zip(cs.alpha0_deg, cs.omega0_degs)]
     prefix = "Initial angle of attack" if res.kind == "alpha" else "Initial pitch rate"
     plot_cases = _plot_cases(cs, labels)
@@ -848,12 +857,7 @@ def write_optimize(out_dir, res: OptimizeResult) -> list[Path]:
         })
         write_csv(out / "objective_grid.csv", g)
         written.append(out / "objective_grid.csv")
-    for i in range(cs.n):
-        p = out / "cases" / f"{cs.names[i]}.csv"
-        write_csv(p, case_frame(cs, i))
-        written.append(p)
-    write_csv(out / "summary.csv", res.summary)
-    written.append(out / "summary.csv")
+    written += _write_cases_and_summary(out, cs, res.summary)
     labels = [f"α0 = {a:+g}°, ω0* = {g.x:+.4f} rad/s" for a, g in zip(res.alphas_deg, res.golden)]
     plot_cases = _plot_cases(cs, labels)
     grids = None
