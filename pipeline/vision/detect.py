@@ -274,6 +274,45 @@ def sample_strip(src, origin: tuple[int, int], center: np.ndarray,
     return S, s0 + step * np.arange(ns), t0 + np.arange(nt)
 
 
+FACE_PEAK = 1.8   # the stern-face peak of |dS/ds| over the median of its neighbourhood
+FACE_REACH = 4.0  # px, largest correction of the fitted tail station by the stern face
+
+
+def face_station(src, c: np.ndarray, e: np.ndarray, s_t: float,
+                 r_face: float, reach: float = 6.0) -> float | None:
+    """Sub-pixel station of the flat stern face: steepest grey-level change along the axis.
+
+    ``src`` is anything :func:`sample_strip` reads (an image with NaN where
+    unusable, or a :class:`FramePair`). ``|dS/ds|`` is averaged over the rows
+    the face covers (``|t| < 0.7 r_face``; per-row magnitudes, so a face
+    brighter than the background on one side and darker on the other still
+    adds up) within ``reach`` px of ``s_t``. Inside those rows the body's
+    coverage is a step at the face (the stern cone only widens behind it), and
+    the steepest point of a step blurred by any symmetric point-spread
+    function (optics, anti-aliasing, motion along the axis) is the step
+    itself, whatever its height: unlike the width-profile fit, the station
+    does not depend on the body's shading or contrast there. None when part
+    of it is out of view or no clear peak stands out.
+    """
+    if r_face < 3.0:
+        return None
+    S, s, t = sample_strip(src, (0, 0), c, e, (s_t - reach - 2, s_t + reach + 2), 0.7 * r_face)
+    S = S[np.abs(t) <= 0.7 * r_face]
+    if not np.isfinite(S).all():
+        return None
+    g = np.abs(np.diff(S, axis=1)).mean(axis=0)      # between columns j and j+1
+    sg = s[:-1] + 0.5
+    k = int(np.argmax(g))
+    if k == 0 or k == g.size - 1:
+        return None
+    others = np.delete(g, [k - 1, k, k + 1])
+    if not g[k] > FACE_PEAK * np.median(others):
+        return None
+    den = g[k - 1] - 2 * g[k] + g[k + 1]
+    off = 0.5 * (g[k - 1] - g[k + 1]) / den if den < 0 else 0.0
+    return float(sg[k] + np.clip(off, -0.5, 0.5))
+
+
 def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: float,
              r_exp: np.ndarray | None = None, centroid: bool = True,
              s: np.ndarray | None = None, cache: dict | None = None):
@@ -634,8 +673,9 @@ def _measure_fast(ctx: FrameContext, src, origin, sigma, c, e, polarity, C, s_ha
     sw = strength if col_w is None else strength * col_w[k2]
     a, b = _line_fit(s[k2][sel], mid[sel], sw[sel])
     n = np.array([-e[1], e[0]])
-    s_t = fit.s_tail
     s_h = fit.s_tail + fit.scale * L
+    fit = _face_refined(fit, src, *_move_axis(c, e, a, b), body, s_h, False)
+    s_t = fit.s_tail
     tail = c + s_t * e + (a + b * s_t) * n
     head = c + s_h * e + (a + b * s_h) * n
     return _finish(ctx, body, fit, tail, head, s, valid, s_t, s_h, polarity, C, np.inf, True,
@@ -755,13 +795,31 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
         if d_other < d_best:
             best, rv = opts[1]
             margin = 1.0 / margin
+    s_h = best.s_tail - best.scale * L if rv else best.s_tail + best.scale * L
+    best = _face_refined(best, src, c, e, body, s_h, rv)
     tail, head = ends(best, rv)
     s_t = best.s_tail
-    s_h = best.s_tail - best.scale * L if rv else best.s_tail + best.scale * L
     return _finish(ctx, body, best, tail, head, s, valid, s_t, s_h, polarity, C, margin,
                    by_continuity, w, rv, refit=lambda: fit_profile(body, s, w, valid, reverse=rv,
                                                                 fix_scale=True),
                    ends=lambda f: ends(f, rv))
+
+
+def _face_refined(fit: ProfileFit, src, c: np.ndarray, e: np.ndarray, body: BodyModel,
+                  s_h: float, reverse: bool) -> ProfileFit:
+    """The fit with its tail station moved onto the stern face where the face is in view.
+
+    The width-profile fit places the tail from the whole narrowing profile
+    (face and stern cone) through a coverage that rests on the modelled
+    shading; :func:`face_station` places the face itself. The head station
+    ``s_h`` stays, so the scale (length) follows.
+    """
+    import dataclasses
+
+    sf = face_station(src, c, e, fit.s_tail, body.r_tail_px * fit.scale)
+    if sf is None or not abs(sf - fit.s_tail) < FACE_REACH:
+        return fit
+    return dataclasses.replace(fit, s_tail=sf, scale=abs(s_h - sf) / body.length_px)
 
 
 def _finish(ctx: FrameContext, body: BodyModel, best: ProfileFit, tail, head, s, valid, s_t,
