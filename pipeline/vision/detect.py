@@ -592,20 +592,22 @@ def _move_axis(c: np.ndarray, e: np.ndarray, a: float, b: float):
     return c + a * n, np.cos(ang) * e + np.sin(ang) * n
 
 
-def _edge_midpoints(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = 3.0):
-    """Midpoint of the two silhouette edges per strip column [px] and its weight.
+def edges_sub(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = 3.0):
+    """Sub-pixel lower (``t = -r_exp``) and upper (``+r_exp``) silhouette edge per strip column.
 
-    Each edge is the sub-pixel extremum of ``|dS/dt|`` within ``win`` px of
-    the expected edge ``t = -r_exp`` (lower) and ``t = +r_exp`` (upper); the
+    Each edge is the sub-pixel extremum (parabola through three gradient
+    samples) of ``|dS/dt|`` within ``win`` px of the expected edge; the
     location of the steepest grey-level change of a blurred step does not
-    depend on the step's height, hence on the shading. Columns without two
-    clear edges get weight 0. Only the rows near the expected edges are read.
+    depend on the step's height, hence on the shading. Only the rows near
+    the expected edges are read. Returns ``[(t_lo, g_lo, p_lo), (t_hi, g_hi,
+    p_hi)]``: position [px], gradient strength, and the strength above the
+    mean of the window (a true edge is a peak); strengths 0 without an edge.
     """
     nt, ns = S.shape
     cols = np.arange(ns)
     k = int(np.ceil(win)) + 1
     offs = np.arange(-k, k + 1)
-    out = []
+    res = []
     for sign in (-1.0, 1.0):
         # gradient sample g_j between rows j and j+1 sits at t[0] + j + 0.5
         j0 = np.rint(sign * r_exp - t[0] - 0.5).astype(np.intp)
@@ -620,8 +622,18 @@ def _edge_midpoints(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float 
         den = gm - 2.0 * g0 + gp
         off = np.where(den < 0, 0.5 * (gm - gp) / np.where(den < 0, den, -1.0), 0.0)
         off = np.clip(off, -0.5, 0.5)
-        out.append((tg[i, cols] + off, np.maximum(g0, 0.0)))
-    (lo, glo), (hi, ghi) = out
+        gmean = np.where(g >= 0, g, 0.0).mean(axis=0)
+        res.append((tg[i, cols] + off, np.maximum(g0, 0.0), np.maximum(g0 - gmean, 0.0)))
+    return res
+
+
+def _edge_midpoints(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = 3.0):
+    """Midpoint of the two silhouette edges per strip column [px] and its weight.
+
+    The edges are those of :func:`edges_sub`; columns without two clear
+    edges get weight 0.
+    """
+    (lo, glo, _), (hi, ghi, _) = edges_sub(S, t, r_exp, win)
     return 0.5 * (lo + hi), np.minimum(glo, ghi)
 
 

@@ -46,16 +46,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.vision.detect import (BodyModel, Detection, FrameContext, _line_fit, fit_profile,
-                                    sample_strip, visible_fraction)
+from pipeline.vision.detect import (FACE_REACH, BodyModel, Detection, FrameContext, _line_fit,
+                                    fit_profile, sample_strip, visible_fraction)
+from pipeline.vision.detect import edges_sub as _edges_sub
+from pipeline.vision.detect import face_station as _face_station
 
 MEDIAN_KSIZE = 5          # px, speckle suppression (keeps straight edges in place)
 RIDGE_WIN = 9             # px across the axis: local mean removed from the gradient
 MIN_AXIS_FRACTION = 0.3   # visible fraction of the length needed for an axis
 CYLINDER_WEIGHT = 0.2     # template weight of the cylinder columns
 ORIENT_SURE = 3.0         # template score ratio above which one orientation is refined
-FACE_REACH = 4.0          # px, largest correction of the tail station by the stern face
-FACE_PEAK = 1.8          # the face peak of |dS/ds| over the median of its neighbourhood
 SUPPORT_PX = 1.0          # px, an edge within this of the fitted silhouette supports it
 MIN_END_SUPPORT = 0.5     # the same for the columns of one shaped end (ogive, stern cone)
 MIN_SUPPORT = 0.6         # share of supporting columns for a measurement to count
@@ -317,60 +317,6 @@ def _end_offsets(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
                 d += float(np.clip(0.5 * (sc[k - 1] - sc[k + 1]) / den, -0.5, 0.5))
         out.append(float(d))
     return out[0], out[1]
-
-
-def _face_station(src: np.ndarray, c: np.ndarray, e: np.ndarray, s_t: float,
-                  r_face: float, reach: float = 6.0) -> float | None:
-    """Sub-pixel station of the stern face: steepest grey-level change along the axis.
-
-    ``|dS/ds|`` is averaged over the rows the face covers (``|t| < 0.7 r_face``;
-    per-row magnitudes, so a face brighter than the water on one side and
-    darker on the other still adds up) within ``reach`` px of ``s_t``. None
-    when part of it is out of view or no clear peak stands out.
-    """
-    if r_face < 3.0:
-        return None
-    S, s, t = sample_strip(src, (0, 0), c, e, (s_t - reach - 2, s_t + reach + 2), 0.7 * r_face)
-    S = S[np.abs(t) <= 0.7 * r_face]
-    if not np.isfinite(S).all():
-        return None
-    g = np.abs(np.diff(S, axis=1)).mean(axis=0)      # between columns j and j+1
-    sg = s[:-1] + 0.5
-    k = int(np.argmax(g))
-    if k == 0 or k == g.size - 1:
-        return None
-    others = np.delete(g, [k - 1, k, k + 1])
-    if not g[k] > FACE_PEAK * np.median(others):
-        return None
-    den = g[k - 1] - 2 * g[k] + g[k + 1]
-    off = 0.5 * (g[k - 1] - g[k + 1]) / den if den < 0 else 0.0
-    return float(sg[k] + np.clip(off, -0.5, 0.5))
-
-
-def _edges_sub(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = 2.5):
-    """Sub-pixel positions and strengths of the lower (-r) and upper (+r) edge per column."""
-    nt, ns = S.shape
-    cols = np.arange(ns)
-    k = int(np.ceil(win)) + 1
-    offs = np.arange(-k, k + 1)
-    res = []
-    for sign in (-1.0, 1.0):
-        j0 = np.rint(sign * r_exp - t[0] - 0.5).astype(np.intp)
-        rows = np.clip(j0[None, :] + offs[:, None], 0, nt - 2)
-        g = np.abs(S[rows + 1, cols] - S[rows, cols])
-        g = np.where(np.isfinite(g), g, -1.0)
-        tg = t[0] + rows + 0.5
-        g = np.where(np.abs(tg - sign * r_exp) <= win, g, -1.0)
-        i = np.argmax(g[1:-1], axis=0) + 1
-        g0 = g[i, cols]
-        gm, gp = g[i - 1, cols], g[i + 1, cols]
-        den = gm - 2.0 * g0 + gp
-        off = np.where(den < 0, 0.5 * (gm - gp) / np.where(den < 0, den, -1.0), 0.0)
-        off = np.clip(off, -0.5, 0.5)
-        # a true edge is a peak: stronger than the mean of the window
-        gmean = np.where(g >= 0, g, 0.0).mean(axis=0)
-        res.append((tg[i, cols] + off, np.maximum(g0, 0.0), np.maximum(g0 - gmean, 0.0)))
-    return res
 
 
 class UnderwaterTracker:
