@@ -32,6 +32,9 @@ Pipeline for one frame (all in image pixels, ``u`` column, ``v`` row):
    frame decides. With one end out of view the scale is fixed to the known
    length (only the visible end is measured; the other follows from the
    length); with no end in view nothing is measured.
+   Where the flat stern face is in view, its steepest change along the axis
+   (:func:`face_station`, independent of the shading and of the contrast
+   against the local background) then places the tail.
 5. **Tracking path.** Between consecutive frames the ends predicted from the
    last two measurements seed a single strip and a single fit
    (:func:`_measure_fast`); the result is accepted only when both ends lie
