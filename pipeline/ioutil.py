@@ -69,6 +69,20 @@ def write_csv(path: str | os.PathLike, df, float_format: str = "%.9g") -> None:
         df.to_csv(tmp, index=False, float_format=float_format, lineterminator="\n")
 
 
+def read_json(path: str | os.PathLike, what: str) -> Any:
+    """Read a JSON input; a missing or unparsable file raises a one-line InputError
+    naming the file and ``what`` it should hold."""
+    from pipeline.errors import InputError
+
+    path = Path(path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path}: {what} not found") from None
+    except (OSError, ValueError) as exc:  # JSONDecodeError and UnicodeDecodeError are ValueErrors
+        raise InputError(f"{path}: {what} is not valid JSON ({exc.__class__.__name__}: {exc})") from None
+
+
 def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:

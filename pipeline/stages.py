@@ -56,7 +56,7 @@ import numpy as np
 from pipeline import __version__
 from pipeline.config import RunConfig, load_run
 from pipeline.errors import InputError, WaterEntryError
-from pipeline.ioutil import sha256_file, write_csv, write_json
+from pipeline.ioutil import read_json, sha256_file, write_csv, write_json
 
 MANIFEST = "manifest.json"
 MANIFEST_VERSION = 1
@@ -247,15 +247,6 @@ def clean_json(obj):
     if isinstance(obj, (np.bool_,)):
         return bool(obj)
     return obj
-
-
-def read_json(path: Path, what: str) -> dict:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: {what} not found") from None
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{path}: {what} is not valid JSON ({exc})") from None
 
 
 def read_csv(path: Path, what: str, columns: tuple[str, ...] = ()):

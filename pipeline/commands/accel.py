@@ -43,12 +43,9 @@ def t_in_from_entry_state(path: Path) -> float:
 
     from pipeline.errors import InputError
 
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: entry state not found") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid JSON ({exc})") from None
+    from pipeline.ioutil import read_json
+
+    doc = read_json(path, "entry state")
     v = doc.get("t_in_s") if isinstance(doc, dict) else None
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise InputError(f"{path}: entry state has no finite t_in_s")

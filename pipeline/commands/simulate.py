@@ -21,7 +21,6 @@ docs/model.md).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
@@ -184,7 +183,7 @@ def hydro_from_options(wetted: str, viscous: str | None, coefficients: str | Non
 def run(args) -> int:
     from pipeline.config import load_run
     from pipeline.errors import InputError, ModelError
-    from pipeline.ioutil import write_csv
+    from pipeline.ioutil import read_json, write_csv
     from pipeline.model import EntryState, simulate
 
     cfg = load_run(args.run)
@@ -193,13 +192,7 @@ def run(args) -> int:
         raise InputError("give either --state or --speed/--slope/--alpha/--omega, not both")
     if args.state is not None:
         path = Path(args.state)
-        if not path.is_file():
-            raise InputError(f"{path}: entry state not found")
-        try:
-            es = json.loads(path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise InputError(f"{path}: not valid JSON ({exc.__class__.__name__})") from None
-        entry = entry_from_mapping(es, str(path))
+        entry = entry_from_mapping(read_json(path, "entry state"), str(path))
     else:
         names = ("--speed", "--slope", "--alpha", "--omega")
         missing = [n for n, v in zip(names, four) if v is None]
