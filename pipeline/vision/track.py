@@ -257,7 +257,18 @@ def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
             bar.update()
             return (single_pass and k % every == 0) or k % pool_stride == 0
 
-        reader = FrameReader(video_path, want_first)
+        # the frames kept for the measurement go into one block (one allocation,
+        # large pages) in the order they are measured; beyond the header's
+        # count (or without one) each frame gets its own array
+        block = (np.empty((n_sampled_est, info.height, info.width), np.uint8)
+                 if single_pass and n_sampled_est and info.width and info.height else None)
+
+        def out(k: int):
+            if block is not None and k % every == 0 and k // every < len(block):
+                return block[k // every]
+            return None
+
+        reader = FrameReader(video_path, want_first, out=out)
         t_start = time.perf_counter()
         for k, img in reader:
             if k % pool_stride == 0:
