@@ -63,6 +63,8 @@ RANSAC_TRIES = 60
 REFINE_ITER = 8           # sub-pixel passes (edge search window follows the fit)
 EDGE_WIN = 2.5            # px, edge search window about the fitted silhouette
 PLAUSIBLE = 0.06          # both ends within this fraction of L of the prediction
+VIEW_MARGIN = 2.0         # px beyond the expected silhouette that must be in view for a column
+END_MARGIN = 0.5          # px beyond an end that must be in view for the end to count as seen
 
 
 def preprocess(gray: np.ndarray, usable_rows: tuple[float, float]) -> np.ndarray:
@@ -543,7 +545,7 @@ class UnderwaterTracker:
             u = (s - s_t) / scale
             r_exp = 0.5 * scale * body.width(u)
             fin = np.isfinite(S)
-            need = np.abs(t)[:, None] <= r_exp[None, :] + 4.0
+            need = np.abs(t)[:, None] <= r_exp[None, :] + VIEW_MARGIN
             colv = (fin | ~need).all(axis=0) & fin[np.argmin(np.abs(t))]
             (lo, glo, plo), (hi, ghi, phi) = _edges_sub(S, t, r_exp, EDGE_WIN)
             cyl = colv & (r_exp > 0.9 * R)
@@ -584,6 +586,12 @@ class UnderwaterTracker:
             tail_seen = self._seen(s, colv, s_t, +1.0)
             head_seen = self._seen(s, colv, s_t + scale * L, -1.0)
             full = tail_seen and head_seen
+            if not full and scale != 1.0:
+                # one end out of view: the length is the known one (the
+                # shift of the unseen end found above means nothing)
+                if head_seen:
+                    s_t += (scale - 1.0) * L
+                scale = 1.0
             f = fit_profile(body, ss, ww, wv, reverse=False, fix_scale=not full,
                             init=(s_t, scale, 1.0), max_iter=8)
             if f is None:
@@ -627,7 +635,7 @@ class UnderwaterTracker:
     @staticmethod
     def _seen(s, colv, s0, inward) -> bool:
         x = inward * (s - s0)
-        near = (x >= -1.0) & (x <= 3.0)
+        near = (x >= -END_MARGIN) & (x <= 3.0)
         return bool(near.any() and colv[near].all()) and s[0] <= s0 <= s[-1]
 
 
