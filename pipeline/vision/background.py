@@ -43,22 +43,35 @@ def median_background(frames: list[np.ndarray], max_frames: int = 31) -> np.ndar
     # the range of pure noise over n frames is a few sigma; "changing" is well above it
     moving = np.flatnonzero(rng_ > 1.5 * float(np.median(rng_[::97])) + 2.0)
     mean = stack.mean(axis=0, dtype=np.float32)
-    cand = np.repeat(mean[None], 5, axis=0)
+    q = [int(round(x)) for x in np.array([0.1, 0.25, 0.5, 0.75, 0.9]) * (n - 1)]
+    # the five quantiles of the changing pixels (rows of ``qm``); one row per
+    # pixel sorted by OpenCV (contiguous rows sort faster than strided columns)
     if moving.size:
-        sub = np.sort(stack[:, moving], axis=0)
-        q = np.array([0.1, 0.25, 0.5, 0.75, 0.9]) * (n - 1)
-        for j, x in enumerate(q):
-            cand[j, moving] = sub[int(round(x))]
+        srt = cv2.sort(np.ascontiguousarray(stack[:, moving].T),
+                       cv2.SORT_EVERY_ROW | cv2.SORT_ASCENDING)
+        qm = np.ascontiguousarray(srt[:, q].T).astype(np.float32)
+        del srt
+    else:
+        qm = np.zeros((5, 0), np.float32)
     del stack
-    cand = cand.reshape(5, h, w)
-    spread = cand[4] - cand[0]
+    med = mean.copy()
+    med[moving] = qm[2]
     # noise: the quantile spread of never-covered pixels is about 2.6 sigma
-    sig = max(float(np.median(cand[3] - cand[1])) / 1.35, 0.5)
-    agree = (spread <= 4.0 * sig).astype(np.float32)
+    # (the inter-quartile range is 0 where nothing changes)
+    iqr = np.zeros(h * w, np.float32)
+    iqr[moving] = qm[3] - qm[1]
+    sig = max(float(np.median(iqr)) / 1.35, 0.5)
+    del iqr
+    # candidates disagree (spread of the quantiles) only where the pixel changes
+    off = (qm[4] - qm[0]) > 4.0 * sig
+    agree = np.ones(h * w, np.float32)
+    agree[moving[off]] = 0.0
+    med = med.reshape(h, w)
     if agree.mean() > 0.97 or n < 5:
-        return cand[2]
+        return med
+    agree = agree.reshape(h, w)
     f = max(1, int(min(h, w) // 128))
-    sm = cv2.resize(cand[2] * agree, (w // f, h // f), interpolation=cv2.INTER_AREA)
+    sm = cv2.resize(med * agree, (w // f, h // f), interpolation=cv2.INTER_AREA)
     sa = cv2.resize(agree, (w // f, h // f), interpolation=cv2.INTER_AREA)
     sigma_px = max(3.0, 16.0 / f * (min(h, w) / 512.0))
     num = cv2.GaussianBlur(sm, (0, 0), sigma_px)
@@ -71,9 +84,13 @@ def median_background(frames: list[np.ndarray], max_frames: int = 31) -> np.ndar
         den = np.where(hole, cv2.GaussianBlur(den, (0, 0), 4 * sigma_px), den)
     smooth = num / np.maximum(den, 1e-6)
     smooth = cv2.resize(smooth, (w, h), interpolation=cv2.INTER_LINEAR)
-    pick = np.argmin(np.abs(cand - smooth[None]), axis=0)
-    out = np.take_along_axis(cand, pick[None], axis=0)[0]
-    return np.where(agree > 0, cand[2], out).astype(np.float32)
+    # where the quantiles disagree: the one closest to the smooth background
+    px = moving[off]
+    cand = qm[:, off]
+    pick = np.argmin(np.abs(cand - smooth.reshape(-1)[px][None]), axis=0)
+    out = med.reshape(-1).copy()
+    out[px] = np.take_along_axis(cand, pick[None], axis=0)[0]
+    return out.reshape(h, w).astype(np.float32, copy=False)
 
 
 def sparse_grid(shape: tuple[int, int], n: int = 1024) -> tuple[np.ndarray, np.ndarray]:
