@@ -101,6 +101,20 @@ def sparse_grid(shape: tuple[int, int], n: int = 1024) -> tuple[np.ndarray, np.n
     return rr.ravel(), cc.ravel()
 
 
+def median1d(x: np.ndarray):
+    """``np.median`` of a 1-D array without NaN, the same value, fewer steps.
+
+    The middle order statistic (odd size) or the mean of the two middle ones
+    in the array's own precision (even size), as ``np.median`` computes it.
+    """
+    n = x.size
+    m = n // 2
+    if n % 2:
+        return np.partition(x, m)[m]
+    p = np.partition(x, (m - 1, m))
+    return (p[m - 1] + p[m]) / 2
+
+
 def gain_and_noise(frame: np.ndarray, background: np.ndarray,
                    grid: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
     """Exposure gain of ``frame`` against ``background`` and its noise sigma.
@@ -109,14 +123,19 @@ def gain_and_noise(frame: np.ndarray, background: np.ndarray,
     a small part of it): gain = median(frame / background) where the
     background is not black, sigma = 1.4826 * MAD of ``frame - gain*bg``
     [grey levels]. A flickering light or an auto-exposure step thus does not
-    show as foreground.
+    show as foreground. ``grid`` may also be the flat indices of the grid
+    pixels (``np.ravel_multi_index``; faster).
     """
-    f = frame[grid].astype(np.float32)
-    b = background[grid]
+    if isinstance(grid, np.ndarray):
+        f = frame.reshape(-1).take(grid).astype(np.float32)
+        b = background.reshape(-1).take(grid)
+    else:
+        f = frame[grid].astype(np.float32)
+        b = background[grid]
     good = b > 8.0
-    gain = float(np.median(f[good] / b[good])) if good.sum() > 100 else 1.0
+    gain = float(median1d(f[good] / b[good])) if np.count_nonzero(good) > 100 else 1.0
     if not np.isfinite(gain) or gain <= 0:
         gain = 1.0
     r = f - gain * b
-    sigma = MAD_TO_SIGMA * float(np.median(np.abs(r - np.median(r))))
+    sigma = MAD_TO_SIGMA * float(median1d(np.abs(r - median1d(r))))
     return gain, max(sigma, 0.5)

@@ -144,7 +144,7 @@ class _Foreground:
 
         self.bg = background
         self.f = f
-        self.grid = sparse_grid(background.shape)
+        self.grid = np.ravel_multi_index(sparse_grid(background.shape), background.shape)
         self.rows = rows
         h = background.shape[0]
         self.bg_nan = background.copy()
