@@ -27,7 +27,11 @@ the cloud's. What stays is the geometry of the silhouette:
    fitted by the known width profile (:func:`pipeline.vision.detect.fit_profile`)
    with the length free (both ends in view) or fixed to the known length (one
    end out of view). Columns where an edge is hidden (bubbles in front of it)
-   do not count.
+   do not count. Where the flat stern face is in view, its steepest change
+   along the axis places the tail; where it is not (hidden by bubbles, or an
+   edge crossing it) and the fitted length is 1.5-6 px off the known one,
+   the tail follows from the nose and the known length, since bubbles along
+   the stern cone drag the narrowing profile while the nose is in clear water.
 
 5. **Checks and orientation.** A measurement counts only where most body
    columns in view have an edge on the fitted silhouette, and an end only
@@ -64,6 +68,8 @@ REFINE_ITER = 8           # sub-pixel passes (edge search window follows the fit
 EDGE_WIN = 2.5            # px, edge search window about the fitted silhouette
 PLAUSIBLE = 0.06          # both ends within this fraction of L of the prediction
 VIEW_MARGIN = 2.0         # px beyond the expected silhouette that must be in view for a column
+TAIL_SLACK_PX = 1.5       # px: without a stern face, a length off by more than this ...
+TAIL_SHIFT_MAX = 6.0      # px: ... and at most this puts the tail at the known length from the nose
 END_MARGIN = 0.5          # px beyond an end that must be in view for the end to count as seen
 
 
@@ -609,6 +615,14 @@ class UnderwaterTracker:
             if self._seen(s, colv, s_h, -1.0):
                 scale = (s_h - sf) / L
             s_t = sf
+        elif TAIL_SLACK_PX < abs(scale - 1.0) * L <= TAIL_SHIFT_MAX \
+                and self._seen(s, colv, s_t + scale * L, -1.0):
+            # no stern face found (hidden by bubbles, or a crossing edge): the
+            # stern rests on the narrowing profile alone, which bubbles along
+            # the stern cone can drag; with the length that far off, the tail
+            # follows from the nose and the known length
+            s_t += (scale - 1.0) * L
+            scale = 1.0
         # orientation evidence: the share of the shaped-end columns in view
         # (ogive, stern cone) whose two edges lie on the fitted profile
         r_exp = 0.5 * scale * body.width((s - s_t) / scale)
