@@ -328,16 +328,27 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
     the shading of the body (a highlight, a darker side) out of the width and
     the centroid.
     """
+    import cv2
+
     inb = np.abs(t) <= band
-    B = S[inb]
-    fin = np.isfinite(B)
-    if r_exp is None:
-        valid = np.all(fin, axis=0)
+    rows = np.flatnonzero(inb)
+    if rows.size and rows[-1] - rows[0] + 1 == rows.size:
+        B = S[rows[0]:rows[-1] + 1]     # the band is a block of rows: a view
     else:
-        # a column counts where the rows the body can cover there are usable
-        need = np.abs(t[inb])[:, None] <= (r_exp[None, :] + 2.0)
-        valid = np.all(fin | ~need, axis=0)
-    c = np.nan_to_num(B, nan=0.0, copy=True)
+        B = S[inb]
+    if np.isfinite(B.sum()):
+        # the usual case (the whole strip usable): nothing to mask
+        valid = np.ones(B.shape[1], dtype=bool)
+        c = B.copy()
+    else:
+        fin = np.isfinite(B)
+        if r_exp is None:
+            valid = np.all(fin, axis=0)
+        else:
+            # a column counts where the rows the body can cover there are usable
+            need = np.abs(t[inb])[:, None] <= (r_exp[None, :] + 2.0)
+            valid = np.all(fin | ~need, axis=0)
+        c = np.nan_to_num(B, nan=0.0, copy=True)
     if cache is not None and cache.get("level") is not None \
             and cache["level"].shape == c.shape and cache["age"] < LEVEL_REUSE_FRAMES:
         # consecutive frames: the body sits at the same place of the strip and
@@ -351,20 +362,19 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
             cache.update(level=level, age=0)
     if level is None:
         c *= np.float32(1.0 / contrast)
-        c[c > BRIGHT_CLUTTER] = 0.0
-        np.clip(c, 0.0, 1.0, out=c)
     else:
         c /= level
-        c[c > BRIGHT_CLUTTER] = 0.0
-        np.clip(c, 0.0, 1.0, out=c)
+    # coverage: 0 above BRIGHT_CLUTTER, then clipped to [0, 1]
+    # (OpenCV thresholds: one pass each, in place)
+    cv2.threshold(c, BRIGHT_CLUTTER, 0.0, cv2.THRESH_TOZERO_INV, dst=c)
+    cv2.threshold(c, 1.0, 1.0, cv2.THRESH_TRUNC, dst=c)
+    cv2.threshold(c, 0.0, 0.0, cv2.THRESH_TOZERO, dst=c)
     # zero-mean noise on the background would bias a clipped sum: count only
-    # pixels that stand out of the noise, or touch a pixel that does
+    # pixels that stand out of the noise, or touch a pixel that does (in the
+    # row above or below: a 3 x 1 dilation of the mask)
     thr = min(3.0 * sigma / contrast, 0.5)
-    sure = c > thr
-    near = sure.copy()
-    near[1:] |= sure[:-1]
-    near[:-1] |= sure[1:]
-    c *= near
+    sure = cv2.threshold(c, thr, 1.0, cv2.THRESH_BINARY)[1]
+    c *= cv2.dilate(sure, _ROWS3)
     w = c.sum(axis=0, dtype=np.float64)
     if not centroid:
         return w, None, valid
@@ -372,6 +382,7 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
     return w, tc, valid
 
 
+_ROWS3 = np.ones((3, 1), np.uint8)  # structuring element: a pixel and its row neighbours
 BRIGHT_CLUTTER = 2.5  # coverage above this multiple of the body contrast is not body
 LEVEL_REUSE_FRAMES = 4  # tracking path: frames between two measurements of the shading
 
@@ -505,6 +516,9 @@ def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray
     return _gauss_newton(body, sv, wv, np.array([st, 1.0, 1.0]), fix_scale, reverse)
 
 
+_EYE3_1E9 = 1e-9 * np.eye(3)   # regularisation of the 3 x 3 normal equations
+
+
 def _gauss_newton(body: BodyModel, sv: np.ndarray, wv: np.ndarray, p: np.ndarray,
                   fix_scale: bool, reverse: bool, max_iter: int = 10,
                   col_w: np.ndarray | None = None) -> ProfileFit:
@@ -526,10 +540,15 @@ def _gauss_newton(body: BodyModel, sv: np.ndarray, wv: np.ndarray, p: np.ndarray
                 # mean absolute residual: 0.80 sigma for Gaussian noise, no sort
                 mad = 1.2533 * float(np.mean(np.abs(r))) + 1e-3
             wts = cw * np.minimum(1.0, (2.0 * mad) / np.maximum(np.abs(r), 1e-12))
-        J = np.stack([-p[2] * dW, p[2] * (W - u * dW) if not fix_scale else 0.0 * W,
-                      p[1] * W])
+        J = np.empty((3, u.size))
+        np.multiply(-p[2], dW, out=J[0])
+        if fix_scale:
+            J[1] = 0.0
+        else:
+            np.multiply(p[2], W - u * dW, out=J[1])
+        np.multiply(p[1], W, out=J[2])
         Jw = J * wts
-        A = Jw @ J.T + 1e-9 * np.eye(3)
+        A = Jw @ J.T + _EYE3_1E9
         if fix_scale:
             A[1, 1] = 1.0
         g = Jw @ r
@@ -537,9 +556,10 @@ def _gauss_newton(body: BodyModel, sv: np.ndarray, wv: np.ndarray, p: np.ndarray
             dp = np.linalg.solve(A, g)
         except np.linalg.LinAlgError:
             return None
-        dp[0] = np.clip(dp[0], -5.0, 5.0)
-        dp[1] = np.clip(dp[1], -0.05, 0.05)
-        dp[2] = np.clip(dp[2], -0.3, 0.3)
+        # step limits (scalars: min/max, not np.clip)
+        dp[0] = min(max(dp[0], -5.0), 5.0)
+        dp[1] = min(max(dp[1], -0.05), 0.05)
+        dp[2] = min(max(dp[2], -0.3), 0.3)
         p = p + dp
         if abs(dp[0]) < 2e-3 and abs(dp[1]) < 1e-5 and it >= 2:
             break
@@ -607,27 +627,31 @@ def edges_sub(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = 3.0)
     mean of the window (a true edge is a peak); strengths 0 without an edge.
     """
     nt, ns = S.shape
-    cols = np.arange(ns)
     k = int(np.ceil(win)) + 1
     offs = np.arange(-k, k + 1)
-    res = []
-    for sign in (-1.0, 1.0):
-        # gradient sample g_j between rows j and j+1 sits at t[0] + j + 0.5
-        j0 = np.rint(sign * r_exp - t[0] - 0.5).astype(np.intp)
-        rows = np.clip(j0[None, :] + offs[:, None], 0, nt - 2)          # (2k+1, ns)
-        g = np.abs(S[rows + 1, cols] - S[rows, cols])
-        g = np.where(np.isfinite(g), g, -1.0)
-        tg = t[0] + rows + 0.5
-        g = np.where(np.abs(tg - sign * r_exp) <= win, g, -1.0)
-        i = np.argmax(g[1:-1], axis=0) + 1                                # keep neighbours
-        g0 = g[i, cols]
-        gm, gp = g[i - 1, cols], g[i + 1, cols]
-        den = gm - 2.0 * g0 + gp
-        off = np.where(den < 0, 0.5 * (gm - gp) / np.where(den < 0, den, -1.0), 0.0)
-        off = np.clip(off, -0.5, 0.5)
-        gmean = np.where(g >= 0, g, 0.0).mean(axis=0)
-        res.append((tg[i, cols] + off, np.maximum(g0, 0.0), np.maximum(g0 - gmean, 0.0)))
-    return res
+    # both edges at once: columns 0..ns-1 the lower edge (t = -r_exp), ns..2ns-1
+    # the upper one (t = +r_exp)
+    te = np.concatenate([-r_exp, r_exp])
+    cols = np.concatenate([np.arange(ns), np.arange(ns)])
+    cc = np.arange(2 * ns)
+    # gradient sample g_j between rows j and j+1 sits at t[0] + j + 0.5
+    j0 = np.rint(te - t[0] - 0.5).astype(np.intp)
+    rows = np.clip(j0[None, :] + offs[:, None], 0, nt - 2)          # (2k+1, 2 ns)
+    g = np.abs(S[rows + 1, cols] - S[rows, cols])
+    g = np.where(np.isfinite(g), g, -1.0)
+    tg = t[0] + rows + 0.5
+    g = np.where(np.abs(tg - te) <= win, g, -1.0)
+    i = np.argmax(g[1:-1], axis=0) + 1                                # keep neighbours
+    g0 = g[i, cc]
+    gm, gp = g[i - 1, cc], g[i + 1, cc]
+    den = gm - 2.0 * g0 + gp
+    off = np.where(den < 0, 0.5 * (gm - gp) / np.where(den < 0, den, -1.0), 0.0)
+    off = np.clip(off, -0.5, 0.5)
+    gmean = np.where(g >= 0, g, 0.0).mean(axis=0)
+    pos = tg[i, cc] + off
+    strength = np.maximum(g0, 0.0)
+    peak = np.maximum(g0 - gmean, 0.0)
+    return [(pos[:ns], strength[:ns], peak[:ns]), (pos[ns:], strength[ns:], peak[ns:])]
 
 
 def _edge_midpoints(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = 3.0):
