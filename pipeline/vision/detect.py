@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.model.geometry import Shape
+from pipeline.vision.background import median1d
 
 
 @dataclass
@@ -301,19 +302,18 @@ def face_station(src, c: np.ndarray, e: np.ndarray, s_t: float,
         return None
     S, s, t = sample_strip(src, (0, 0), c, e, (s_t - reach - 2, s_t + reach + 2), 0.7 * r_face)
     S = S[np.abs(t) <= 0.7 * r_face]
-    if not np.isfinite(S).all():
+    if not np.isfinite(S.sum()):      # NaN anywhere: part of it out of view
         return None
     g = np.abs(np.diff(S, axis=1)).mean(axis=0)      # between columns j and j+1
-    sg = s[:-1] + 0.5
     k = int(np.argmax(g))
     if k == 0 or k == g.size - 1:
         return None
-    others = np.delete(g, [k - 1, k, k + 1])
-    if not g[k] > FACE_PEAK * np.median(others):
+    others = np.concatenate((g[:k - 1], g[k + 2:]))
+    if not g[k] > FACE_PEAK * median1d(others):
         return None
     den = g[k - 1] - 2 * g[k] + g[k + 1]
     off = 0.5 * (g[k - 1] - g[k + 1]) / den if den < 0 else 0.0
-    return float(sg[k] + np.clip(off, -0.5, 0.5))
+    return float(s[k] + 0.5 + min(max(off, -0.5), 0.5))
 
 
 def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: float,
@@ -404,7 +404,7 @@ def _shading_level(B: np.ndarray, tb: np.ndarray, r_exp: np.ndarray, valid: np.n
     core = np.abs(tb) <= r_cyl - 1.0
     if cyl.sum() < 10 or core.sum() < 3:
         return None
-    prof = np.median(B[np.ix_(core, cyl)], axis=1)
+    prof = median_axis0(B[np.ix_(core, cyl)].T)
     prof = np.maximum(prof, 0.3 * contrast)
     tc = tb[core]
     q = tb[:, None] * (r_cyl / np.maximum(r_exp[None, :], 0.5))
@@ -416,8 +416,6 @@ def _shading_level(B: np.ndarray, tb: np.ndarray, r_exp: np.ndarray, valid: np.n
     inner = np.abs(q) <= 0.6 * r_cyl
     body_cols = valid & (r_exp >= 0.3 * r_cyl)
     if s is not None and body_cols.sum() >= 10:
-        from scipy.ndimage import median_filter
-
         inn = inner[:, body_cols]
         cnt = inn.sum(axis=0)
         with np.errstate(all="ignore"):
@@ -427,10 +425,37 @@ def _shading_level(B: np.ndarray, tb: np.ndarray, r_exp: np.ndarray, valid: np.n
         ok = np.isfinite(g) & (cnt > 0)
         if ok.sum() >= 10:
             sg = s[body_cols][ok]
-            gs = median_filter(g[ok], size=15, mode="nearest")
+            gs = running_median(g[ok], 15)
             level = level + np.interp(s, sg, gs).astype(np.float32)[None, :]
             level = np.maximum(level, np.float32(0.3 * contrast))
     return level
+
+
+def running_median(x: np.ndarray, size: int) -> np.ndarray:
+    """Running median of odd ``size`` over a 1-D array, the ends repeated outward.
+
+    The same values as ``scipy.ndimage.median_filter(x, size, mode="nearest")``
+    (the middle order statistic of each window), without importing SciPy.
+    """
+    h = size // 2
+    win = np.lib.stride_tricks.sliding_window_view(np.pad(x, h, mode="edge"), size)
+    return np.partition(win, h, axis=1)[:, h]
+
+
+def median_axis0(X: np.ndarray) -> np.ndarray:
+    """``np.median(X, axis=0)`` of a 2-D array without NaN: the same values, faster.
+
+    The columns are partitioned as contiguous rows of the transposed copy; the
+    middle order statistic (odd row count) or the mean of the two middle ones
+    in the array's own precision (even count), as ``np.median`` computes it.
+    """
+    n = X.shape[0]
+    m = n // 2
+    Xt = np.ascontiguousarray(X.T)
+    if n % 2:
+        return np.partition(Xt, m, axis=1)[:, m]
+    p = np.partition(Xt, (m - 1, m), axis=1)
+    return (p[:, m - 1] + p[:, m]) / 2
 
 
 def _contrast(S: np.ndarray, t: np.ndarray, r_px: float) -> float:
@@ -440,8 +465,10 @@ def _contrast(S: np.ndarray, t: np.ndarray, r_px: float) -> float:
     where the body is widest: a level most of the body's inside exceeds.
     """
     core = np.abs(t) <= max(0.5 * r_px, 1.0)
-    Sz = np.nan_to_num(S[core], nan=0.0)
-    colmed = np.median(Sz, axis=0)
+    Sz = S[core]
+    if not np.isfinite(Sz.sum()):
+        Sz = np.nan_to_num(Sz, nan=0.0)
+    colmed = median_axis0(Sz)
     top = np.percentile(colmed, 95)
     if not top > 0:
         return float("nan")
@@ -454,7 +481,7 @@ def _line_fit(s: np.ndarray, y: np.ndarray, wts: np.ndarray) -> tuple[float, flo
     a = b = 0.0
     ww = wts.copy()
     pos = wts > 0
-    for _ in range(2):
+    for it in range(2):
         sw = ww.sum()
         if sw <= 0:
             return 0.0, 0.0
@@ -463,6 +490,8 @@ def _line_fit(s: np.ndarray, y: np.ndarray, wts: np.ndarray) -> tuple[float, flo
         var = (ww * (s - sm) ** 2).sum()
         b = (ww * (s - sm) * (y - ym)).sum() / var if var > 0 else 0.0
         a = ym - b * sm
+        if it == 1:
+            break       # the reweighting below would only serve a third pass
         r = np.abs(y - a - b * s)
         scale = 1.2533 * float(np.mean(r[pos])) + 0.05
         ww = wts * np.minimum(1.0, 1.5 * scale / np.maximum(r, 1e-12))
@@ -593,18 +622,23 @@ def _inside(ctx: FrameContext, pts: np.ndarray, margin: float = 1.0) -> np.ndarr
             & (pts[:, 1] >= max(v_lo, -0.5) + margin) & (pts[:, 1] <= min(v_hi, h - 0.5) - margin))
 
 
+_X201 = np.linspace(0.0, 1.0, 201)   # stations along the axis for visible_fraction
+
+
 def visible_fraction(ctx: FrameContext, tail: np.ndarray, head: np.ndarray) -> float:
     """Fraction of the body length whose axis lies in usable view (``visible`` of
     ``docs/formats.md``: in the picture and on the camera's side of the surface)."""
-    x = np.linspace(0.0, 1.0, 201)
-    c = tail[None, :] + x[:, None] * (head - tail)[None, :]
+    ends = np.stack([tail, head])
+    if _inside(ctx, ends, margin=0.0).all():
+        return 1.0      # the usable view is a box: the segment between lies in it
+    c = tail[None, :] + _X201[:, None] * (head - tail)[None, :]
     return float(_inside(ctx, c, margin=0.0).mean())
 
 
 def _expected_radius(body: BodyModel, s: np.ndarray, s_tail: float, scale: float,
                      reverse: bool) -> np.ndarray:
     """Half-width [px] of the fitted silhouette at strip stations ``s``."""
-    u = (s - s_tail) * (-1.0 if reverse else 1.0) / scale
+    u = ((s_tail - s) if reverse else (s - s_tail)) / scale
     return 0.5 * scale * body.width(u)
 
 
