@@ -247,12 +247,14 @@ class FramePair:
 
 def sample_strip(src, origin: tuple[int, int], center: np.ndarray,
                  direction: np.ndarray, s_range: tuple[float, float],
-                 t_half: float, step: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 t_half: float, step: int = 1,
+                 polarity: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Resample ``src`` (float32, NaN = unusable) on an axis-aligned grid.
 
     Returns ``(S, s, t)``: ``S[i, j]`` is the value at image point
     ``center + s[j] * direction + t[i] * normal`` with ``normal`` the
     direction turned by +90 deg in (u, v); 1 px spacing; NaN outside ``src``.
+    With ``polarity = -1`` the values come negated (exactly ``-S``).
     """
     import cv2
 
@@ -269,13 +271,21 @@ def sample_strip(src, origin: tuple[int, int], center: np.ndarray,
     flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
     if isinstance(src, FramePair):
         F = cv2.warpAffine(src.frame, m, (ns, nt), flags=flags, borderMode=cv2.BORDER_REPLICATE)
-        B = cv2.warpAffine(src.background, m, (ns, nt), flags=flags,
+        S = cv2.warpAffine(src.background, m, (ns, nt), flags=flags,
                            borderMode=cv2.BORDER_CONSTANT, borderValue=float("nan"))
-        S = F.astype(np.float32)
-        S -= np.float32(src.gain) * B
+        # in place: F - g B = F + (-g) B, and its negation g B - F (both exact)
+        g = np.float32(src.gain)
+        if polarity < 0:
+            np.multiply(S, g, out=S)
+            np.subtract(S, F, out=S)
+        else:
+            np.multiply(S, -g, out=S)
+            np.add(S, F, out=S)
     else:
         S = cv2.warpAffine(src, m, (ns, nt), flags=flags, borderMode=cv2.BORDER_CONSTANT,
                            borderValue=float("nan"))
+        if polarity < 0:
+            np.negative(S, out=S)
     return S, s0 + step * np.arange(ns), t0 + np.arange(nt)
 
 
@@ -749,19 +759,18 @@ def _measure_fast(ctx: FrameContext, src, origin, sigma, c, e, polarity, C, s_ha
     # amplitude) every MID_STEP px: a third of the pixels of a full strip
     m0, m1 = -0.5 * L + 0.22 * L, 0.5 * L - 0.3 * L
     if m1 - m0 > 60 * MID_STEP:  # long bodies only: three strips cost more calls
-        parts = [sample_strip(src, origin, c, e, (-s_half, m0), t_half),
-                 sample_strip(src, origin, c, e, (m0 + MID_STEP, m1 - 1), t_half, step=MID_STEP),
-                 sample_strip(src, origin, c, e, (m1, s_half), t_half)]
+        parts = [sample_strip(src, origin, c, e, (-s_half, m0), t_half, polarity=polarity),
+                 sample_strip(src, origin, c, e, (m0 + MID_STEP, m1 - 1), t_half, step=MID_STEP,
+                              polarity=polarity),
+                 sample_strip(src, origin, c, e, (m1, s_half), t_half, polarity=polarity)]
         S = np.concatenate([p[0] for p in parts], axis=1)
         s = np.concatenate([p[1] for p in parts])
         t = parts[0][2]
         col_w = np.concatenate([np.ones(parts[0][1].size), np.full(parts[1][1].size, MID_STEP),
                                 np.ones(parts[2][1].size)])
     else:
-        S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
+        S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half, polarity=polarity)
         col_w = None
-    if polarity < 0:
-        S = -S
     r_pred = _expected_radius(body, s, -0.5 * L, 1.0, False)
     w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_pred, centroid=False, s=s,
                             cache=cache)
@@ -820,8 +829,7 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
                              band + 1.0, cache)
     # pass 1: intensity centroids put the axis within a fraction of a pixel
     for it in range(1 if fast else 2):
-        S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
-        S = polarity * S
+        S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half, polarity=polarity)
         if C is None or not np.isfinite(C) or it == 0:
             Cn = _contrast(S, t, body.r_max_px)
             if np.isfinite(Cn) and Cn > 5.0 * sigma:
@@ -843,8 +851,7 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
     gn_iter = 6 if fast else 10
     rv0 = False
     for it in range(1 if fast else 2):
-        S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
-        S = polarity * S
+        S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half, polarity=polarity)
         w, tc, valid = _profile(S, t, C, band, sigma)
         if fast:
             fits = [(fit_profile(body, s, w, valid, False, False, init=inits[False],
@@ -868,8 +875,7 @@ def measure(ctx: FrameContext, src: np.ndarray, origin: tuple[int, int], sigma: 
         c, e = _move_axis(c, e, a, b)
         if abs(a) < 0.02 and abs(b) < 1e-4:
             break
-    S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half)
-    S = polarity * S
+    S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half, polarity=polarity)
     st0, sc0, _ = inits[rv0]
     r_exp = _expected_radius(body, s, st0, sc0, rv0)
     w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_exp, s=s)
