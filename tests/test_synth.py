@@ -442,3 +442,25 @@ def test_provenance_hashes_match_the_files(small_run):
     for name, digest in prov["sha256"].items():
         assert hashlib.sha256((out / name).read_bytes()).hexdigest() == digest, name
     assert "/" not in prov["command"].split()[2]  # no machine path in the outputs
+
+
+def test_silhouette_in_view_is_stricter_than_the_axis():
+    # oracle: geometry. The whole outline in view implies the whole axis in
+    # view; just after full immersion the axis is under water while the upper
+    # corner of the stern face (r_face = R / 2 off the axis) is still above it
+    from pipeline.synth.scenarios import silhouette_in_view
+
+    sc = make_scenario("shallow", 0)
+    cam = sc.camera("underwater")
+    ks = np.arange(0, cam.n_frames, 2)
+    sil = silhouette_in_view(sc, cam, cam.frame_time(ks))
+    vis = pd.DataFrame(truth_rows(sc, "underwater", ks))["visible"].to_numpy()
+    assert not np.any(sil & (vis < 1.0))
+    first_axis = int(np.argmax(vis >= 1.0))
+    assert not sil[first_axis] and sil[first_axis + 1:][vis[first_axis + 1:] >= 1.0].any()
+    # that frame: the stern face's upper corner is above the free surface
+    s = sc.truth.state(cam.frame_time(ks[first_axis:first_axis + 1]))
+    th = float(s["theta"][0])
+    r_face = float(sc.shape.radius(np.array([0.0]))[0])
+    y_tail = float(s["y"][0]) + sc.cg_from_tail_m * math.sin(th)
+    assert y_tail < 0.0 and y_tail + r_face * abs(math.cos(th)) > 0.0

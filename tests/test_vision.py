@@ -154,7 +154,9 @@ def _synth_accuracy(name, seed, cam_name, every):
     import pandas as pd
 
     T = pd.DataFrame(synth.truth_rows(sc, cam_name, ks))
-    full = T["visible"].to_numpy() >= 1.0
+    # the whole body in view: its outline, not only its axis (``visible``), in
+    # the picture and on the camera's side of the surface
+    full = (T["visible"].to_numpy() >= 1.0) & synth.silhouette_in_view(sc, c, c.frame_time(ks))
     mpp = c.mm_per_px
     eh = np.hypot(df.head_x_mm - T.head_x_mm, df.head_y_mm - T.head_y_mm).to_numpy() / mpp
     et = np.hypot(df.tail_x_mm - T.tail_x_mm, df.tail_y_mm - T.tail_y_mm).to_numpy() / mpp

@@ -66,7 +66,7 @@ _EXPORTS = {
     "render_frame": "render", "entry_state_json": "runfolder", "write_run": "runfolder",
     "SCENARIOS": "scenarios", "Scenario": "scenarios", "SynthCamera": "scenarios",
     "make_scenario": "scenarios", "truth_row": "scenarios", "truth_rows": "scenarios",
-    "visible_fraction": "scenarios",
+    "visible_fraction": "scenarios", "silhouette_in_view": "scenarios",
 }
 __all__ = sorted(_EXPORTS)
 

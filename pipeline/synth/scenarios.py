@@ -330,3 +330,28 @@ def visible_fraction(scenario: Scenario, cam: SynthCamera, t, n: int = 401) -> n
     inside = (u >= -0.5) & (u <= cam.width - 0.5) & (v >= -0.5) & (v <= cam.height - 0.5)
     side = (y < 0.0) if cam.underwater else (y >= 0.0)
     return np.round(np.mean(inside & side, axis=1), 4)
+
+def silhouette_in_view(scenario: Scenario, cam: SynthCamera, t, n: int = 201) -> np.ndarray:
+    """True where the whole silhouette (not only the axis, as in ``visible``) is
+    inside the picture and on the camera's side of the free surface, at times t.
+
+    A body whose axis is all under water may still have the upper corner of its
+    stern face above the surface; ``visible`` is then 1 and this is False.
+    """
+    t = np.atleast_1d(np.asarray(t, float))
+    st = np.linspace(0.0, scenario.length_m, n)
+    r = scenario.shape.radius(st)
+    s = scenario.truth.state(t)
+    d = st[None, :] - scenario.cg_from_tail_m
+    c, sn = np.cos(s["theta"])[:, None], np.sin(s["theta"])[:, None]
+    ok = np.ones(t.shape, bool)
+    for side_sign in (-1.0, 1.0):
+        # the outline: axis point +- r along the normal of the axis (x, y) = (sin, cos)
+        x = s["x"][:, None] + d * c + side_sign * r[None, :] * sn
+        y = s["y"][:, None] - d * sn + side_sign * r[None, :] * c
+        u, v = cam.to_px(x, y)
+        inside = (u >= -0.5) & (u <= cam.width - 0.5) & (v >= -0.5) & (v <= cam.height - 0.5)
+        side = (y < 0.0) if cam.underwater else (y >= 0.0)
+        ok &= np.all(inside & side, axis=1)
+    return ok
+
