@@ -5,6 +5,7 @@ See :mod:`pipeline.vision` for the API and the output columns.
 
 from __future__ import annotations
 
+import contextlib
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -228,6 +229,30 @@ def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
         ``frames_decoded``, ``frames_in_header``, ``fps_file``, ``every``,
         ``medium``, ``warnings`` and ``timing_s``.
     """
+    with _opencv_threads(OPENCV_THREADS):
+        return _track_video(video_path, camera, vehicle, every, overlay, quiet, medium)
+
+
+# OpenCV's own worker threads for the many small operations of the tracker
+# (strip resampling, thresholds, the grey conversion of each frame): their
+# hand-offs cost more than they save, and the decoder (FFmpeg's threads) and
+# the tracker's decoding thread use the other core. Restored afterwards.
+OPENCV_THREADS = 1
+
+
+@contextlib.contextmanager
+def _opencv_threads(n: int):
+    import cv2
+
+    old = cv2.getNumThreads()
+    cv2.setNumThreads(n)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(old)
+
+
+def _track_video(video_path, camera, vehicle, every, overlay, quiet, medium):
     from pipeline.progress import Progress
 
     video_path = Path(video_path)
