@@ -187,7 +187,7 @@ def test_onshore_accuracy_on_synthetic_runs(name, seed):
     assert m["swaps"] == 0
     assert m["slope_rms"] < 0.3
     assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0, m
-    assert m["ok_frac"] >= 0.9, m   # 98 % of ~13 frames would allow no miss; see docs
+    assert m["ok_frac"] >= 0.98, m
 
 
 def test_underwater_accuracy_on_synthetic_runs():

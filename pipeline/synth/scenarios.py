@@ -336,7 +336,9 @@ def silhouette_in_view(scenario: Scenario, cam: SynthCamera, t, n: int = 201) ->
     inside the picture and on the camera's side of the free surface, at times t.
 
     A body whose axis is all under water may still have the upper corner of its
-    stern face above the surface; ``visible`` is then 1 and this is False.
+    stern face above the surface; ``visible`` is then 1 and this is False. The
+    surface itself is not the camera's side: at the entry instant (the nose
+    on the surface) the body is not wholly in view of either camera.
     """
     t = np.atleast_1d(np.asarray(t, float))
     st = np.linspace(0.0, scenario.length_m, n)
@@ -351,7 +353,7 @@ def silhouette_in_view(scenario: Scenario, cam: SynthCamera, t, n: int = 201) ->
         y = s["y"][:, None] - d * sn + side_sign * r[None, :] * c
         u, v = cam.to_px(x, y)
         inside = (u >= -0.5) & (u <= cam.width - 0.5) & (v >= -0.5) & (v <= cam.height - 0.5)
-        side = (y < 0.0) if cam.underwater else (y >= 0.0)
+        side = (y < 0.0) if cam.underwater else (y > 0.0)
         ok &= np.all(inside & side, axis=1)
     return ok
 
