@@ -2,11 +2,11 @@
 
 * Grey frames from the decoder's luma plane (``pipeline.vision.video``):
   oracle is OpenCV's BGR -> grey conversion of the same file
-  (``cv2.cvtColor``); tolerance ``LUMA_RMS_MAX`` (1 grey level RMS, the
-  acceptance of the route) and at most 2 grey levels per pixel (the rounding
+  (``cv2.cvtColor``); tolerance ``LUMA_RMS_MAX`` (0.1 grey level RMS, the
+  acceptance of the route) and at most 1 grey level per pixel (the rounding
   of the decoder's own YUV -> BGR conversion).
-* Where the check fails (a colour video whose grey image is not a function
-  of its luma, or a reader whose raw frame is refused) the frames are the
+* Where the check fails (a colour video, whose grey image depends on the
+  chroma too, or a reader whose raw frame is refused) the frames are the
   plain conversion, exactly.
 * The numerical shortcuts of the measurement (medians by partition, the
   running median, the background's quantiles): oracle NumPy / SciPy and a
@@ -78,16 +78,25 @@ def test_grey_mp4v_takes_the_luma_route_and_gives_the_grey_levels(grey_video, ca
         assert g.shape == r.shape and g.dtype == np.uint8
         d = g.astype(float) - r
         assert np.sqrt(np.mean(d ** 2)) < V.LUMA_RMS_MAX
-        assert np.abs(d).max() <= 2
+        assert np.abs(d).max() <= 1
     # OpenCV's note about the raw YUV frame does not reach the user
     assert "unsupported picture format" not in capfd.readouterr().err
 
 
-def test_conversion_route_when_the_luma_is_not_the_grey_image(tmp_path):
-    # random saturated colours: chroma subsampling and the clipping of the
-    # YUV -> RGB conversion make the grey image no function of the luma
+@pytest.mark.parametrize("kind", ["noise", "patches"])
+def test_conversion_route_when_the_luma_is_not_the_grey_image(tmp_path, kind):
+    # noise: random saturated colours, chroma subsampling and the clipping of
+    # the YUV -> RGB conversion make the grey image no function of the luma;
+    # patches: plain colour areas, the grey image follows the luma only to
+    # the rounding of the colour conversion (about 0.25 grey levels RMS)
     rng = np.random.default_rng(1)
-    frames = [rng.integers(0, 256, (H, W, 3), dtype=np.uint8) for _ in range(4)]
+    if kind == "noise":
+        frames = [rng.integers(0, 256, (H, W, 3), dtype=np.uint8) for _ in range(4)]
+    else:
+        img = np.zeros((H, W, 3), np.uint8)
+        img[:, :32], img[:, 32:64], img[:, 64:] = (0, 0, 255), (255, 0, 0), (0, 255, 0)
+        img[20:40, 40:60] = (255, 255, 255)
+        frames = [img] * 4
     p = tmp_path / "colour.mp4"
     _write(p, frames)
     assert V.luma_map(p) is None
@@ -126,10 +135,12 @@ def test_fit_luma_map_accepts_a_map_and_refuses_the_rest():
     assert V.fit_luma_map(y, (255 - grey).astype(np.uint8)) is None
     assert V.fit_luma_map(y, grey[:-1]) is None
     assert V.fit_luma_map(y[None], grey[None]) is None
-    # too few outliers allowed: 1 % of the pixels far off
+    # 1 % of the pixels far off, or all of them by rounding noise: refused
     bad = grey.copy()
     bad.flat[::100] ^= 0x80
     assert V.fit_luma_map(y, bad) is None
+    jitter = np.clip(grey + rng.integers(-1, 2, grey.shape), 0, 255).astype(np.uint8)
+    assert V.fit_luma_map(y, jitter) is None
 
 
 def test_reader_stops_its_decoding_thread_when_left_early(grey_video):
