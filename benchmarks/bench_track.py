@@ -80,7 +80,7 @@ def _measure(path: Path) -> dict:
 
     cam = Camera("onshore", path, 1000.0, 50, MPP, (0.0, float(SIZE)), 1, -1e5, 0.0)
     veh = Vehicle(2.0, 65.1, 1.08, 33.56)
-    t_decs, t_trks = [], []
+    t_decs, t_trks, splits = [], [], []
     for _ in range(REPEATS):
         cap = cv2.VideoCapture(str(path))
         t0 = time.perf_counter()
@@ -95,6 +95,7 @@ def _measure(path: Path) -> dict:
         t0 = time.perf_counter()
         df = track_video(path, cam, veh, every=1, quiet=True)
         t_trks.append(time.perf_counter() - t0)
+        splits.append(df.attrs.get("timing_s", {}))
     t_dec, t_trk = min(t_decs), min(t_trks)
     print(f"   decode times [s]: {', '.join(f'{x:.2f}' for x in t_decs)}; "
           f"tracking times [s]: {', '.join(f'{x:.2f}' for x in t_trks)}")
@@ -104,11 +105,15 @@ def _measure(path: Path) -> dict:
     print(f"   bare decode: {dec_rate:.0f} frames/s ({n} frames)")
     print(f"   tracking   : {trk_rate:.0f} frames/s ({len(df)} frames, ok {df['ok'].mean():.3f})")
     print(f"   ratio      : {ratio:.2f} (target >= 0.5) {'PASS' if ratio >= 0.5 else 'FAIL'}")
-    tm = df.attrs.get("timing_s", {})
-    print("   tracking time split [s]: " + ", ".join(f"{k} {v:.2f}" for k, v in tm.items()))
+    # time split of the fastest tracking run (decode = decoding, grey
+    # conversion and keeping the frames; background; measure)
+    tm = splits[int(np.argmin(t_trks))]
+    route = df.attrs.get("grey_route", "?")
+    print("   tracking time split [s]: " + ", ".join(f"{k} {v:.2f}" for k, v in tm.items())
+          + f" (grey frames from: {route})")
     return {"decode_fps": dec_rate, "track_fps": trk_rate, "ratio": ratio,
             "ok_fraction": float(df["ok"].mean()), "target_ratio": 0.5,
-            "timing_s": tm}
+            "timing_s": tm, "grey_route": route}
 
 
 if __name__ == "__main__":

@@ -227,7 +227,9 @@ def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
     pandas.DataFrame
         Columns ``COLUMNS`` then ``EXTRA_COLUMNS``; ``df.attrs`` holds
         ``frames_decoded``, ``frames_in_header``, ``fps_file``, ``every``,
-        ``medium``, ``warnings`` and ``timing_s``.
+        ``medium``, ``warnings``, ``timing_s`` and ``grey_route`` (``"luma"``
+        where the grey frames came from the decoder's verified luma plane,
+        ``"bgr"`` where they were converted from its colour image).
     """
     with _opencv_threads(OPENCV_THREADS):
         return _track_video(video_path, camera, vehicle, every, overlay, quiet, medium)
@@ -333,7 +335,7 @@ def _track_video(video_path, camera, vehicle, every, overlay, quiet, medium):
         raise InputError(f"{video_path}: no body found in any of the {len(df)} sampled frames")
     df.attrs.update(frames_decoded=int(n_dec), frames_in_header=int(n_hdr),
                     fps_file=float(info.fps), every=every, medium=medium,
-                    warnings=notes,
+                    warnings=notes, grey_route="luma" if reader.luma is not None else "bgr",
                     timing_s=dict(decode=t_decoded - t_start, background=t_bg - t_decoded,
                                   measure=t_end - t_bg))
     return df
