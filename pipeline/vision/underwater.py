@@ -439,7 +439,7 @@ class UnderwaterTracker:
                 hp.append(np.hypot(*(c + sh * e - head_prior)))
             if hp[1] < hp[0]:
                 rv = order[1]
-                margin = 1.0 / margin
+                margin = 1.0 / max(margin, 1e-9)
         # both orientations are measured: the motion along the track decides
         # in the end (:func:`orient_by_motion`), the profile and continuity here
         cands = [rv, not rv]
@@ -462,7 +462,7 @@ class UnderwaterTracker:
                       for o in outs]
                 if hp[1] < hp[0]:
                     outs.reverse()
-                    margin = 1.0 / margin
+                    margin = 1.0 / max(margin, 1e-9)
         dets = [self._detection(o[0], margin if i == 0 else 1.0 / max(margin, 1e-9), head_prior)
                 for i, o in enumerate(outs)]
         det = dets[0]
