@@ -347,10 +347,12 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
         B = S[rows[0]:rows[-1] + 1]     # the band is a block of rows: a view
     else:
         B = S[inb]
-    if np.isfinite(B.sum()):
-        # the usual case (the whole strip usable): nothing to mask
+    finite = bool(np.isfinite(B.sum()))
+    if finite:
+        # the usual case (the whole strip usable): nothing to mask; the
+        # coverage below is computed out of place from B
         valid = np.ones(B.shape[1], dtype=bool)
-        c = B.copy()
+        c = B
     else:
         fin = np.isfinite(B)
         if r_exp is None:
@@ -372,9 +374,10 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
         if cache is not None:
             cache.update(level=level, age=0)
     if level is None:
-        c *= np.float32(1.0 / contrast)
+        c = c * np.float32(1.0 / contrast) if finite else np.multiply(
+            c, np.float32(1.0 / contrast), out=c)
     else:
-        c /= level
+        c = c / level if finite else np.divide(c, level, out=c)
     # coverage: 0 above BRIGHT_CLUTTER, then clipped to [0, 1]
     # (OpenCV thresholds: one pass each, in place)
     cv2.threshold(c, BRIGHT_CLUTTER, 0.0, cv2.THRESH_TOZERO_INV, dst=c)
