@@ -17,8 +17,8 @@ without the colour conversion. Whether that holds depends on the backend, the
 pixel format and the colour coding of the file, so it is verified on every
 file (:func:`luma_map`: the first frame decoded both ways) and used only where
 it reproduces the grey image; otherwise the frames are converted as before.
-Decoding and the conversion run in a worker thread (OpenCV releases the GIL
-while it works), a few frames ahead of the calling thread.
+Decoding runs in a worker thread (OpenCV releases the GIL while it decodes)
+while the calling thread converts and stores the frames.
 """
 
 from __future__ import annotations
@@ -218,7 +218,7 @@ def luma_map(path: str | Path) -> LumaMap | None:
     return fit_luma_map(y, cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
 
 
-QUEUE_DEPTH = 8   # decoded frames waiting for the iterating thread
+QUEUE_DEPTH = 8   # decoded frames waiting for the converting thread
 
 
 class FrameReader:
@@ -233,8 +233,10 @@ class FrameReader:
     decoder's BGR image. ``out(k)``, when given, returns the array a grey
     frame ``k`` is written into (or None for a new one). Iteration stops at
     the first frame that does not decode; afterwards ``decoded`` holds how
-    many frames decoded. Decoding and conversion run in a worker thread, a
-    few frames ahead; ``wanted`` and ``out`` are called from it.
+    many frames decoded. Decoding runs in a worker thread, a few frames
+    ahead; ``wanted`` is called from it. (The grey conversion stays in the
+    calling thread, in parallel with the decoding: measured faster than
+    converting in the worker.)
     """
 
     def __init__(self, path: str | Path, wanted: Callable[[int], bool], gray: bool = True,
@@ -256,36 +258,26 @@ class FrameReader:
             raise InputError(f"{self.path}: cannot open the video (unreadable or not a video)")
         if self.luma is not None and not cap.set(cv2.CAP_PROP_CONVERT_RGB, 0):
             self.luma = None
-        luma, gray, out = self.luma, self.gray, self.out
         full: queue.Queue = queue.Queue(QUEUE_DEPTH)
+        free: queue.Queue = queue.Queue()
+        for _ in range(QUEUE_DEPTH + 2):
+            free.put(None)          # decode buffers: None = allocate, then reused
         stop = threading.Event()
-
-        def next_image(k: int):
-            """Frame k as it is yielded (False when it does not decode)."""
-            dst = out(k) if (gray and out is not None) else None
-            if luma is not None:
-                with _opencv_quiet():   # its note on the raw YUV frame is expected
-                    ok, y = cap.retrieve(dst) if dst is not None else cap.retrieve()
-                return ok and y is not None and luma.apply(y, y)   # in place
-            ok, img = cap.retrieve()
-            if not ok or img is None:
-                return False
-            if not gray:
-                return img
-            if img.ndim == 3:
-                return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY, dst=dst)
-            if dst is not None:
-                dst[...] = img
-                return dst
-            return img
+        reuse = self.gray
+        quiet = _opencv_quiet if self.luma is not None else contextlib.nullcontext
 
         def decode():
             k = 0
             try:
                 while not stop.is_set() and cap.grab():
                     if self.wanted(k):
-                        img = next_image(k)
-                        if img is False:
+                        buf = free.get()
+                        if stop.is_set():
+                            break
+                        with quiet():
+                            ok, img = (cap.retrieve(buf) if reuse and buf is not None
+                                       else cap.retrieve())
+                        if not ok or img is None:
                             break
                         full.put(("frame", k, img))
                     k += 1
@@ -304,15 +296,32 @@ class FrameReader:
                 if kind == "error":
                     self.decoded = k
                     raise item
+                img = item
+                if self.gray:
+                    dst = self.out(k) if self.out is not None else None
+                    if self.luma is not None:
+                        g = self.luma.apply(img, dst)
+                    elif img.ndim == 3:
+                        g = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY, dst=dst)
+                    elif dst is not None:
+                        dst[...] = img
+                        g = dst
+                    else:
+                        g = img.copy()
+                    free.put(img)
+                    img = g
+                else:
+                    free.put(None)
                 self.decoded = k + 1
-                yield k, item
+                yield k, img
         finally:
             stop.set()
-            while worker.is_alive():   # unblock the worker if it waits on a full queue
+            while worker.is_alive():   # unblock the worker wherever it waits
                 try:
                     full.get(timeout=0.01)
                 except queue.Empty:
                     pass
+                free.put(None)
             worker.join()
             cap.release()
 
