@@ -615,7 +615,7 @@ def _gauss_newton(body: BodyModel, sv: np.ndarray, wv: np.ndarray, p: np.ndarray
         if it >= 1:
             if mad is None or it == 3:
                 # mean absolute residual: 0.80 sigma for Gaussian noise, no sort
-                mad = 1.2533 * float(np.mean(np.abs(r))) + 1e-3
+                mad = 1.2533 * float(np.abs(r).sum() / r.size) + 1e-3
             wts = cw * np.minimum(1.0, (2.0 * mad) / np.maximum(np.abs(r), 1e-12))
         J = np.empty((3, u.size))
         np.multiply(-p[2], dW, out=J[0])
@@ -643,8 +643,9 @@ def _gauss_newton(body: BodyModel, sv: np.ndarray, wv: np.ndarray, p: np.ndarray
     # robust cost over the columns the body covers plus a margin
     near = (u > -0.1 * L) & (u < 1.1 * L)
     rn = r[near] if near.any() else r
-    rms = float(np.sqrt(np.mean(rn ** 2)))
-    costv = float(np.mean(np.minimum(rn ** 2, (0.25 * 2 * body.r_max_px) ** 2)))
+    rn2 = rn ** 2
+    rms = float(np.sqrt(rn2.sum() / rn2.size))    # (sum / size: np.mean's own steps)
+    costv = float(np.minimum(rn2, (0.25 * 2 * body.r_max_px) ** 2).sum() / rn2.size)
     st = p[0]
     if reverse:
         st = -st
