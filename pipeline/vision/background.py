@@ -127,13 +127,25 @@ def gain_and_noise(frame: np.ndarray, background: np.ndarray,
     pixels (``np.ravel_multi_index``; faster).
     """
     if isinstance(grid, np.ndarray):
-        f = frame.reshape(-1).take(grid).astype(np.float32)
+        f = frame.reshape(-1).take(grid)
         b = background.reshape(-1).take(grid)
     else:
-        f = frame[grid].astype(np.float32)
+        f = frame[grid]
         b = background[grid]
-    good = b > 8.0
-    gain = float(median1d(f[good] / b[good])) if np.count_nonzero(good) > 100 else 1.0
+    return gain_and_noise_samples(f, b)
+
+
+def gain_and_noise_samples(f: np.ndarray, b: np.ndarray, good: np.ndarray | None = None,
+                           b_good: np.ndarray | None = None) -> tuple[float, float]:
+    """:func:`gain_and_noise` from the grid samples ``f`` (frame) and ``b``
+    (background); ``good = b > 8`` and ``b_good = b[good]`` may be passed
+    precomputed (the background is the same for every frame)."""
+    f = f.astype(np.float32)
+    if good is None:
+        good = b > 8.0
+    if b_good is None:
+        b_good = b[good]
+    gain = float(median1d(f[good] / b_good)) if b_good.size > 100 else 1.0
     if not np.isfinite(gain) or gain <= 0:
         gain = 1.0
     r = f - gain * b

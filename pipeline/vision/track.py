@@ -17,7 +17,7 @@ from pipeline.config import Camera, Vehicle
 from pipeline.errors import InputError
 from pipeline.kinematics import cg_and_slope
 from pipeline.model.geometry import Shape
-from pipeline.vision.background import gain_and_noise, median_background, sparse_grid
+from pipeline.vision.background import gain_and_noise_samples, median_background, sparse_grid
 from pipeline.vision.detect import (BodyModel, Detection, FrameContext, FramePair,
                                     find_candidates, measure, reduction_factor)
 from pipeline.vision.underwater import UnderwaterTracker, orient_by_motion
@@ -146,6 +146,10 @@ class _Foreground:
         self.bg = background
         self.f = f
         self.grid = np.ravel_multi_index(sparse_grid(background.shape), background.shape)
+        # the background's grid samples are the same for every frame
+        self.bg_grid = background.reshape(-1).take(self.grid)
+        self.bg_good_mask = self.bg_grid > 8.0
+        self.bg_good = self.bg_grid[self.bg_good_mask]
         self.rows = rows
         h = background.shape[0]
         self.bg_nan = background.copy()
@@ -162,7 +166,8 @@ class _Foreground:
                                    interpolation=cv2.INTER_AREA)
 
     def bind(self, frame: np.ndarray):
-        gain, sigma = gain_and_noise(frame, self.bg, self.grid)
+        gain, sigma = gain_and_noise_samples(frame.reshape(-1).take(self.grid), self.bg_grid,
+                                             self.bg_good_mask, self.bg_good)
         h, w = frame.shape
 
         def fg(roi):
