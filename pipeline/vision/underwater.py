@@ -70,6 +70,8 @@ PLAUSIBLE = 0.06          # both ends within this fraction of L of the predictio
 VIEW_MARGIN = 2.0         # px beyond the expected silhouette that must be in view for a column
 TAIL_SLACK_PX = 1.5       # px: without a stern face, a length off by more than this ...
 TAIL_SHIFT_MAX = 6.0      # px: ... and at most this puts the tail at the known length from the nose
+LOST_AFTER = 3            # sampled frames without a measurement after which the prediction is dropped
+LENGTH_TOL = 0.02         # |measured / known length - 1| above which the length is refitted
 END_MARGIN = 0.5          # px beyond an end that must be in view for the end to count as seen
 
 
@@ -333,6 +335,7 @@ class UnderwaterTracker:
     def __init__(self, ctx: FrameContext):
         self.ctx = ctx
         self.last: list = []   # [(k, head_px, tail_px)] of the last trusted measurements
+        self.misses = 0        # sampled frames without a measurement since the last one
 
     def predict(self, k: int):
         if not self.last:
@@ -374,6 +377,11 @@ class UnderwaterTracker:
                 best = (key, det)
         if best is not None:
             return self._accept(k, best[1])
+        self.misses += 1
+        if self.misses >= LOST_AFTER:
+            # lost: a prediction from measurements this old holds the search
+            # to the wrong place; start afresh from the line pairs
+            self.last = []
         return Detection(reason="not_found")
 
     def _plausible(self, det: Detection, pred) -> bool:
@@ -384,6 +392,7 @@ class UnderwaterTracker:
     def _accept(self, k: int, det: Detection) -> Detection:
         if det.ok or det.cg_from:
             self.last = self.last[-1:] + [(k, det.head_px, det.tail_px)]
+            self.misses = 0
         return det
 
     def measure(self, med, gray, center, direction, head_prior=None, window=False) -> Detection:
@@ -465,6 +474,11 @@ class UnderwaterTracker:
                     margin = 1.0 / max(margin, 1e-9)
         dets = [self._detection(o[0], margin if i == 0 else 1.0 / max(margin, 1e-9), head_prior)
                 for i, o in enumerate(outs)]
+        if len(dets) == 2 and dets[0].head_px is None and dets[1].head_px is not None:
+            # the orientation whose shaped ends matched better has no end on
+            # the outline at all (bubbles next to an end can do that): the
+            # other one stands, and nothing competes with it
+            dets = [self._detection(outs[1][0], np.inf, head_prior), dets[0]]
         det = dets[0]
         if len(dets) == 2 and dets[1].head_px is not None:
             det.alt = dets[1]
@@ -505,7 +519,7 @@ class UnderwaterTracker:
             det.cg_from = "ends"
             if det.fit_rms > ctx.min_fit_quality or not 0.6 < fit.amp < 1.6:
                 det.reason = "poor_fit"
-            elif abs(scale - 1.0) > 0.05:
+            elif abs(scale - 1.0) > LENGTH_TOL:
                 det.reason = "length_mismatch"
             elif margin < 1.05 and head_prior is None and det.alt is None:
                 det.reason = "orientation_unsure"
@@ -607,6 +621,20 @@ class UnderwaterTracker:
             s_t, scale = f.s_tail, f.scale
             if moved < 0.05 and abs(a) < 0.05 and it >= 1:
                 break
+        if full and abs(scale - 1.0) > LENGTH_TOL:
+            # both ends in view but the length far off the known one: one end
+            # slid along the axis (onto a bubble trail that continues the
+            # outline, say); refit at the known length from either end and
+            # keep the better fit
+            best = None
+            for s0 in (s_t, s_t + (scale - 1.0) * L):
+                f = fit_profile(body, ss, ww, wv, reverse=False, fix_scale=True,
+                                init=(s0, 1.0, 1.0), max_iter=8)
+                if f is not None and (best is None or f.rms < best.rms):
+                    best = f
+            if best is not None:
+                fit = best
+                s_t, scale = best.s_tail, best.scale
         # the flat stern face is an edge across the axis: where it is in view
         # its steepest change along the axis places the tail directly
         sf = _face_station(src, c, e, s_t, body.r_tail_px * scale)
@@ -697,18 +725,38 @@ def orient_by_motion(dets: list) -> int:
         prev = d
     if cur:
         runs.append(cur)
+    measured = [i for i, (_, d) in enumerate(dets) if d.head_px is not None]
+
+    def motion(i, j, axis_of, mid_ok=False):
+        # displacement of a common point from detection i to j along the axis
+        # (tail -> head) of detection ``axis_of``; None without a common point
+        di, dj, d = dets[i][1], dets[j][1], dets[axis_of][1]
+        if di.head_px is None or dj.head_px is None or d.head_px is None:
+            return None   # dropped above (measured the wrong way only)
+        u = d.head_px - d.tail_px
+        u = u / np.hypot(*u)
+        if di.cg_from == dj.cg_from:
+            return float((_seen_point(dj) - _seen_point(di)) @ u)
+        if mid_ok:   # a different end in view: the mid-points, further apart in time
+            return float((0.5 * (dj.head_px + dj.tail_px - di.head_px - di.tail_px)) @ u)
+        return None
+
     swapped = 0
     for run in runs:
-        if len(run) < 2:
-            continue
-        vote = 0.0
+        vote, pairs = 0.0, 0
         for i, j in zip(run[:-1], run[1:]):
-            di, dj = dets[i][1], dets[j][1]
-            u = di.head_px - di.tail_px
-            u = u / np.hypot(*u)
-            if di.cg_from != dj.cg_from:
-                continue   # a different end in view: no common point
-            vote += float((_seen_point(dj) - _seen_point(di)) @ u)
+            m = motion(i, j, i)
+            if m is not None:
+                vote, pairs = vote + m, pairs + 1
+        if pairs == 0:
+            # no two frames of the run share a point (a lone frame between
+            # unmeasured ones, say): its motion from the nearest measured
+            # frames before and after it, along its own axis
+            p0, p1 = measured.index(run[0]), measured.index(run[-1])
+            for a, b, ax in ((p0 - 1, p0, run[0]), (p1, p1 + 1, run[-1])):
+                if 0 <= a and b < len(measured):
+                    m = motion(measured[a], measured[b], ax, mid_ok=True)
+                    vote += 0.0 if m is None else m
         if vote < 0:
             for i in run:
                 k, d = dets[i]

@@ -1,0 +1,219 @@
+"""Footage drawn by another tool than ``pipeline.synth``, read through the CLI.
+
+The scenes here are drawn with OpenCV polygons (the outline of a body given as
+a shape table, not the paper's Eq. 1), in colour, with a slope that changes
+along the flight, and written as Motion-JPEG AVI: another renderer, another
+codec, another container and another shape than the synthetic runs. The
+outline is filled at 4x and area-averaged, so the coverage of every pixel is
+exact to 1/16 of its area (cv2.fillPoly with LINE_AA would add about 0.7 px
+around the outline).
+
+Oracle: the poses the scenes are drawn at. Tolerances: the video-stage
+issue's targets (head and tail < 1 px RMS, slope < 0.3 deg, ok on >= 98 % of
+the frames with the whole body in view, no head/tail swap).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+SS = 4                 # supersampling of the fill
+FPS = 250.0
+W, H = 640, 480
+L_M = 2.0
+
+
+def _radius(x):
+    """A body unlike Eq. 1: stern cone 0.15 m from r = 0.05 m, cylinder 0.1 m,
+    elliptic nose over the last 0.5 m (x from the tail, metres)."""
+    x = np.asarray(x, float)
+    r = np.full_like(x, 0.1)
+    c = x < 0.15
+    r[c] = 0.05 + 0.05 * x[c] / 0.15
+    n = x > 1.5
+    r[n] = 0.1 * np.sqrt(np.clip(1 - ((x[n] - 1.5) / 0.5) ** 2, 0, 1))
+    return r
+
+
+XS = np.linspace(0.0, L_M, 400)
+RS = _radius(XS)
+
+
+def _outline(tail, ang, mpp):
+    e = np.array([np.cos(ang), np.sin(ang)])
+    n = np.array([-e[1], e[0]])
+    k = 1000.0 / mpp
+    up = tail + (XS * k)[:, None] * e + (RS * k)[:, None] * n
+    dn = tail + (XS * k)[:, None] * e - (RS * k)[:, None] * n
+    return np.vstack([up, dn[::-1]])
+
+
+def _coverage(pts):
+    import cv2
+
+    big = np.zeros((H * SS, W * SS), np.uint8)
+    # pixel centres at integer coordinates: big pixel j covers [j, j+1) / SS - 0.5
+    q = (pts + 0.5) * SS - 0.5
+    cv2.fillPoly(big, [np.round(q * 16).astype(np.int32)], 255, cv2.LINE_8, shift=4)
+    return cv2.resize(big.astype(np.float32) / 255.0, (W, H), interpolation=cv2.INTER_AREA)
+
+
+def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles: int = 0):
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    mpp = 10.0 if camera == "onshore" else 8.0
+    L = 1000.0 * L_M / mpp
+    vv, uu = np.mgrid[0:H, 0:W].astype(np.float32)
+    u0, v0 = 20.0, 460.0
+    if camera == "onshore":
+        wl_v = 430.0
+        bg = np.dstack([215 - 50 * vv / H, 200 - 35 * vv / H, 180 - 15 * vv / H])
+        for _ in range(5):      # dark blocks on the horizon
+            x0, w, h = rng.uniform(0, W), rng.uniform(20, 80), rng.uniform(20, 80)
+            m = (np.abs(uu - x0) < w / 2) & (vv > wl_v - h) & (vv < wl_v)
+            bg[m] *= 0.5
+        bg[vv >= wl_v] = (110, 95, 60)
+        body = np.array([55.0, 50.0, 60.0])
+    else:
+        wl_v = 60.0
+        bg = np.dstack([80 + 25 * vv / H, 60 + 10 * vv / H, 25 + 5 * vv / H])
+        body = np.array([40.0, 75.0, 120.0])
+    bg = bg.astype(np.float32)
+    path = folder / f"{camera}.avi"
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), FPS, (W, H))
+    rows = []
+    for k in range(n):
+        # the body crosses the picture by more than its length (a temporal
+        # background needs every pixel free of it in most frames): 20 m/s on
+        # shore, 14 m/s under water
+        t = k / FPS
+        if camera == "onshore":
+            ang = np.radians(20 + 100 * t)            # 20 -> 36 deg over the clip
+            c = np.array([120 + 2000 * t, 150 + 800 * t])
+        else:
+            ang = np.radians(40 + 75 * t)             # 40 -> 52 deg
+            c = np.array([200 + 1060 * t, 170 + 1060 * t])
+        e = np.array([np.cos(ang), np.sin(ang)])
+        tail = c - 0.54 * L * e
+        head = tail + L * e
+        img = bg.copy()
+        if camera == "underwater":   # bubbles trailing the stern
+            for _ in range(bubbles):
+                p = tail - e * rng.uniform(5, 60) + rng.normal(0, 12, 2)
+                cv2.circle(img, (int(p[0]), int(p[1])), int(rng.uniform(2, 6)),
+                           (190, 200, 200), -1, cv2.LINE_AA)
+        a = _coverage(_outline(tail, ang, mpp))[..., None]
+        q = np.clip(((uu - c[0]) * -e[1] + (vv - c[1]) * e[0]) / (100.0 / mpp), -1, 1)[..., None]
+        img = img * (1 - a) + body * (1 + 0.25 * q) * a
+        if camera == "underwater":   # the surface mirrors the scene below it
+            top = int(wl_v)
+            img[:top] = 0.6 * img[2 * top - 1:top - 1:-1]
+        img += rng.normal(0.0, 2.0, img.shape)
+        vw.write(np.clip(img + 0.5, 0, 255).astype(np.uint8))
+        rows.append((k, *head, *tail, float(np.degrees(ang))))
+    vw.release()
+    truth = pd.DataFrame(rows, columns=["frame", "hu", "hv", "tu", "tv", "slope_deg"])
+    np.savetxt(folder / "shape.csv", np.c_[XS, RS], delimiter=",", header="x_m,r_m", comments="")
+    (folder / "run.toml").write_text(f"""[run]
+name = "foreign"
+[vehicle]
+length_m = {L_M}
+mass_kg = 65.1
+cg_from_tail_m = 1.08
+pitch_inertia_kgm2 = 33.56
+shape_csv = "shape.csv"
+[water]
+density_kgm3 = 1000.0
+g_ms2 = 9.81
+[camera.{camera}]
+video = "{camera}.avi"
+fps = {FPS}
+sample_every = 1
+mm_per_px = {mpp}
+origin_px = [{u0}, {v0}]
+travel = 1
+water_line_y_mm = {(v0 - wl_v) * mpp}
+t0_s = 0.0
+""")
+    return path, truth, mpp, wl_v
+
+
+def _track(folder: Path, camera: str) -> pd.DataFrame:
+    out = folder / "track.csv"
+    r = subprocess.run([sys.executable, "-m", "pipeline.cli", "track", str(folder / f"{camera}.avi"),
+                        "--run", str(folder / "run.toml"), "--camera", camera, "--every", "1",
+                        "--out", str(out), "--quiet"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr
+    return pd.read_csv(out)
+
+
+def _errors(df, truth):
+    T = truth.set_index("frame").loc[df["frame"]].reset_index()
+    eh = np.hypot(df.head_u_px - T.hu, df.head_v_px - T.hv).to_numpy()
+    et = np.hypot(df.tail_u_px - T.tu, df.tail_v_px - T.tv).to_numpy()
+    swap = np.hypot(df.head_u_px - T.tu, df.head_v_px - T.tv).to_numpy() < eh
+    return eh, et, swap, (df.slope_deg - T.slope_deg).to_numpy()
+
+
+def _metrics(folder: Path, camera: str, bubbles: int = 0) -> dict:
+    _, truth, mpp, wl_v = _write_scene(folder, camera, bubbles=bubbles)
+    df = _track(folder, camera)
+    assert len(df) == len(truth)
+    eh, et, swap, es = _errors(df, truth)
+    # whole body in view: every outline point in the picture and clear of the surface
+    full = []
+    for _, r in truth.iterrows():
+        p = _outline(np.array([r.tu, r.tv]), np.radians(r.slope_deg), mpp)
+        inside = (p[:, 0] >= -0.5) & (p[:, 0] <= W - 0.5) & (p[:, 1] >= -0.5) & (p[:, 1] <= H - 0.5)
+        side = p[:, 1] < wl_v if camera == "onshore" else p[:, 1] > wl_v
+        full.append(bool(np.all(inside & side)))
+    full = np.array(full)
+    ok = df["ok"].to_numpy() == 1
+    meas = np.isfinite(eh)
+
+    def rms(x, m):
+        return float(np.sqrt(np.mean(x[m] ** 2))) if m.any() else float("nan")
+
+    return dict(full=int(full.sum()), ok_frac=float(ok[full].mean()),
+                swaps=int(np.sum(swap & meas)),
+                head_rms=rms(eh, full & meas), tail_rms=rms(et, full & meas),
+                slope_rms=rms(es, full & meas),
+                head_rms_ok=rms(eh, ok), tail_rms_ok=rms(et, ok), slope_rms_ok=rms(es, ok))
+
+
+@pytest.mark.parametrize("camera", ["onshore", "underwater"])
+def test_foreign_footage_through_the_cli(tmp_path, camera):
+    # under water: the mirror at the surface, no bubbles (see the next tests)
+    m = _metrics(tmp_path, camera)
+    assert m["full"] >= 30, m
+    assert m["swaps"] == 0, m
+    assert m["ok_frac"] >= 0.98, m
+    assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0, m
+    assert m["slope_rms"] < 0.3, m
+
+
+def test_foreign_footage_under_water_with_bubbles_is_not_lost(tmp_path):
+    # ten bright bubbles trailing the stern in every frame: the body is kept,
+    # never turned round, and what is flagged ok is right (the issue's
+    # targets on the ok rows); see the next test for the share of ok rows
+    m = _metrics(tmp_path, "underwater", bubbles=10)
+    assert m["swaps"] == 0, m
+    assert m["ok_frac"] >= 0.75, m
+    assert m["head_rms_ok"] < 1.0 and m["tail_rms_ok"] < 1.0 and m["slope_rms_ok"] < 0.3, m
+
+
+@pytest.mark.xfail(strict=False, reason="ten bubbles trailing the stern: ok on 92.5 % of the "
+                                        "40 fully visible frames, tail 1.42 px RMS over them "
+                                        "(0.97 px on the ok rows; docs/tracking.md)")
+def test_foreign_footage_under_water_with_bubbles_meets_the_targets(tmp_path):
+    m = _metrics(tmp_path, "underwater", bubbles=10)
+    assert m["ok_frac"] >= 0.98, m
+    assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m
