@@ -384,11 +384,13 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
     cv2.threshold(c, 1.0, 1.0, cv2.THRESH_TRUNC, dst=c)
     cv2.threshold(c, 0.0, 0.0, cv2.THRESH_TOZERO, dst=c)
     # zero-mean noise on the background would bias a clipped sum: count only
-    # pixels that stand out of the noise, or touch a pixel that does (in the
-    # row above or below: a 3 x 1 dilation of the mask)
+    # pixels that stand out of the noise, or touch a pixel that does
     thr = min(3.0 * sigma / contrast, 0.5)
-    sure = cv2.threshold(c, thr, 1.0, cv2.THRESH_BINARY)[1]
-    c *= cv2.dilate(sure, _ROWS3)
+    sure = c > thr
+    near = sure.copy()
+    near[1:] |= sure[:-1]
+    near[:-1] |= sure[1:]
+    c *= near
     w = c.sum(axis=0, dtype=np.float64)
     if not centroid:
         return w, None, valid
@@ -396,7 +398,6 @@ def _profile(S: np.ndarray, t: np.ndarray, contrast: float, band: float, sigma: 
     return w, tc, valid
 
 
-_ROWS3 = np.ones((3, 1), np.uint8)  # structuring element: a pixel and its row neighbours
 BRIGHT_CLUTTER = 2.5  # coverage above this multiple of the body contrast is not body
 LEVEL_REUSE_FRAMES = 4  # tracking path: frames between two measurements of the shading
 
