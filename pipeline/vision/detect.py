@@ -776,7 +776,13 @@ def _measure_fast(ctx: FrameContext, src, origin, sigma, c, e, polarity, C, s_ha
     else:
         S, s, t = sample_strip(src, origin, c, e, (-s_half, s_half), t_half, polarity=polarity)
         col_w = None
-    r_pred = _expected_radius(body, s, -0.5 * L, 1.0, False)
+    # the predicted silhouette on the strip: the same stations every frame
+    key = ("r_pred", float(s[0]), s.size, None if col_w is None else float(s[-1]))
+    r_pred = cache.get(key) if cache is not None else None
+    if r_pred is None:
+        r_pred = _expected_radius(body, s, -0.5 * L, 1.0, False)
+        if cache is not None:
+            cache[key] = r_pred
     w, tc, valid = _profile(S, t, C, band, sigma, r_exp=r_pred, centroid=False, s=s,
                             cache=cache)
     fit = fit_profile(body, s, w, valid, False, False, init=(-0.5 * L, 1.0, 1.0), max_iter=2,
