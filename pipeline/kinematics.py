@@ -53,15 +53,26 @@ def slope_from_vector(dx, dy, travel: int = 1, unwrap: bool = True) -> np.ndarra
     return np.degrees(ang)
 
 
-def _unwrap_finite(ang: np.ndarray) -> np.ndarray:
-    """np.unwrap along axis 0, skipping NaN entries (they stay NaN)."""
+def _unwrap_finite(ang: np.ndarray, ref_len: int = 3) -> np.ndarray:
+    """Unwrap along axis 0, skipping NaN entries (they stay NaN).
+
+    Each finite sample is moved by a multiple of 2 pi to lie within pi of the
+    median of the last ``ref_len`` unwrapped samples (``np.unwrap`` uses the
+    last one alone): on a smooth sequence the result is the same, but one
+    sample measured the wrong way round (off by about pi) no longer shifts
+    every later sample by 2 pi.
+    """
     out = np.array(ang, dtype=float, copy=True)
     flat = out.reshape(out.shape[0], -1)
+    two_pi = 2.0 * np.pi
     for j in range(flat.shape[1]):
         col = flat[:, j]
-        good = np.isfinite(col)
-        if good.sum() > 1:
-            col[good] = np.unwrap(col[good])
+        done: list[float] = []
+        for i in np.flatnonzero(np.isfinite(col)):
+            if done:
+                ref = float(np.median(done[-ref_len:]))
+                col[i] += two_pi * np.round((ref - col[i]) / two_pi)
+            done.append(float(col[i]))
     return flat.reshape(out.shape)
 
 

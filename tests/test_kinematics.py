@@ -297,3 +297,19 @@ def test_synthetic_run_truth_round_trip(name):
     truth = entry_state_json(sc)
     for k in STATE_KEYS:
         assert out[k] == pytest.approx(truth[k], abs=1e-8), k
+
+
+def test_unwrap_is_not_thrown_by_one_reversed_sample():
+    # oracle: a smooth slope sequence (10 deg steps through 360 deg) unwraps as
+    # np.unwrap does; one sample measured the wrong way round (off by 180 deg)
+    # stays off by 180 (or -180) but the samples after it are not moved by 360
+    from pipeline.kinematics import _unwrap_finite
+
+    smooth = np.radians(np.arange(0.0, 400.0, 10.0))
+    wrapped = np.angle(np.exp(1j * smooth))
+    assert np.allclose(_unwrap_finite(wrapped), smooth)
+    bad = wrapped.copy()
+    bad[7] = np.angle(np.exp(1j * (smooth[7] + np.pi)))
+    out = _unwrap_finite(bad)
+    assert np.allclose(np.delete(out, 7), np.delete(smooth, 7))
+    assert abs(abs(out[7] - smooth[7]) - np.pi) < 1e-9
