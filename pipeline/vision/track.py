@@ -93,8 +93,14 @@ class _Tracker:
         pred = self.predict(k)
         tried = []
         near = self.last is not None and k - self.last[-1][0] <= 2
+        if near and k - self.cache.get("frame", k) > 2:
+            # the shading level was measured before a gap (frames not tracked
+            # by the fast path): the body has moved on, measure it again
+            self.cache.pop("level", None)
         if pred is not None and self.polarity is not None and self.contrast is not None:
             h, t = pred
+            if near:
+                self.cache["frame"] = k
             pair, sigma = fg("pair")
             # next frame: one strip around the prediction; a longer gap: the
             # full measurement, seeded with the predicted axis
