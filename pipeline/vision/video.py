@@ -303,7 +303,7 @@ class FrameReader:
                         g = self.luma.apply(img, dst)
                     elif img.ndim == 3:
                         g = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY, dst=dst)
-                    elif dst is not None:
+                    elif dst is not None and dst.shape == img.shape:
                         dst[...] = img
                         g = dst
                     else:
