@@ -44,7 +44,6 @@ Pipeline for one frame (all in image pixels, ``u`` column, ``v`` row):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -560,41 +559,7 @@ def fit_profile(body: BodyModel, s: np.ndarray, w: np.ndarray, valid: np.ndarray
     return _gauss_newton(body, sv, wv, np.array([st, 1.0, 1.0]), fix_scale, reverse)
 
 
-_EYE3_1E9 = 1e-9 * np.eye(3)
-
-
-def _solve3(A: np.ndarray, g: np.ndarray) -> tuple[float, float, float] | None:
-    """Solution of the symmetric 3 x 3 system ``A x = g`` (normal equations).
-
-    Equilibrated by the diagonal (``A_ij / sqrt(A_ii A_jj)``), then solved by
-    cofactors in plain floats: the same solution as ``np.linalg.solve`` to
-    rounding, without its per-call overhead. None when singular.
-    """
-    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A.tolist()
-    g0, g1, g2 = g.tolist()
-    if not (a00 > 0 and a11 > 0 and a22 > 0):
-        return None
-    s0, s1, s2 = a00 ** -0.5, a11 ** -0.5, a22 ** -0.5
-    b01, b02, b12 = a01 * s0 * s1, a02 * s0 * s2, a12 * s1 * s2
-    b10, b20, b21 = a10 * s1 * s0, a20 * s2 * s0, a21 * s2 * s1
-    h0, h1, h2 = g0 * s0, g1 * s1, g2 * s2
-    # unit diagonal after the scaling
-    c00 = 1.0 - b12 * b21
-    c01 = b12 * b20 - b10
-    c02 = b10 * b21 - b20
-    det = c00 + b01 * c01 + b02 * c02
-    if not (abs(det) > 1e-300 and math.isfinite(det)):
-        return None
-    c10 = b02 * b21 - b01
-    c11 = 1.0 - b02 * b20
-    c12 = b01 * b20 - b21
-    c20 = b01 * b12 - b02
-    c21 = b02 * b10 - b12
-    c22 = 1.0 - b01 * b10
-    x0 = (c00 * h0 + c10 * h1 + c20 * h2) / det
-    x1 = (c01 * h0 + c11 * h1 + c21 * h2) / det
-    x2 = (c02 * h0 + c12 * h1 + c22 * h2) / det
-    return x0 * s0, x1 * s1, x2 * s2   # regularisation of the 3 x 3 normal equations
+_EYE3_1E9 = 1e-9 * np.eye(3)   # regularisation of the 3 x 3 normal equations
 
 
 def _gauss_newton(body: BodyModel, sv: np.ndarray, wv: np.ndarray, p: np.ndarray,
@@ -630,10 +595,11 @@ def _gauss_newton(body: BodyModel, sv: np.ndarray, wv: np.ndarray, p: np.ndarray
         if fix_scale:
             A[1, 1] = 1.0
         g = Jw @ r
-        d = _solve3(A, g)
-        if d is None:
+        try:
+            d = np.linalg.solve(A, g)
+        except np.linalg.LinAlgError:
             return None
-        # step limits
+        # step limits (scalars: min/max, not np.clip)
         dp = np.array([min(max(d[0], -5.0), 5.0), min(max(d[1], -0.05), 0.05),
                        min(max(d[2], -0.3), 0.3)])
         p = p + dp

@@ -242,21 +242,29 @@ def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
         where the grey frames came from the decoder's verified luma plane,
         ``"bgr"`` where they were converted from its colour image).
     """
-    with _opencv_threads(OPENCV_THREADS):
+    medium = medium or medium_of(camera)
+    # on shore without OpenCV's worker threads; under water unchanged: some
+    # of the OpenCV operations it uses give (slightly) different results with
+    # another number of threads
+    with _opencv_threads(OPENCV_THREADS if medium == "air" else None):
         return _track_video(video_path, camera, vehicle, every, overlay, quiet, medium)
 
 
-# OpenCV's own worker threads for the many small operations of the tracker
-# (strip resampling, thresholds, the grey conversion of each frame): their
-# hand-offs cost more than they save, and the decoder (FFmpeg's threads) and
-# the tracker's decoding thread use the other core. Restored afterwards.
+# OpenCV's own worker threads for the many small operations of the on-shore
+# tracker (strip resampling, thresholds, the grey conversion of each frame):
+# their hand-offs cost more than they save, and the decoder (FFmpeg's
+# threads) and the tracker's decoding thread use the other core. The on-shore
+# results do not depend on it. Restored afterwards.
 OPENCV_THREADS = 1
 
 
 @contextlib.contextmanager
-def _opencv_threads(n: int):
+def _opencv_threads(n: int | None):
     import cv2
 
+    if n is None:
+        yield
+        return
     old = cv2.getNumThreads()
     cv2.setNumThreads(n)
     try:
