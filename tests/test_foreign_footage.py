@@ -210,9 +210,9 @@ def test_foreign_footage_under_water_with_bubbles_is_not_lost(tmp_path):
     assert m["head_rms_ok"] < 1.0 and m["tail_rms_ok"] < 1.0 and m["slope_rms_ok"] < 0.3, m
 
 
-@pytest.mark.xfail(strict=False, reason="ten bubbles trailing the stern: ok on 92.5 % of the "
-                                        "40 fully visible frames, tail 1.42 px RMS over them "
-                                        "(0.97 px on the ok rows; docs/tracking.md)")
+@pytest.mark.xfail(strict=False, reason="ten bubbles trailing the stern: ok on 39 of the 40 "
+                                        "fully visible frames (97.5 %; head 0.65 px, tail "
+                                        "0.74 px RMS meet the targets; docs/tracking.md)")
 def test_foreign_footage_under_water_with_bubbles_meets_the_targets(tmp_path):
     m = _metrics(tmp_path, "underwater", bubbles=10)
     assert m["ok_frac"] >= 0.98, m

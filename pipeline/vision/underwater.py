@@ -29,9 +29,11 @@ the cloud's. What stays is the geometry of the silhouette:
    end out of view). Columns where an edge is hidden (bubbles in front of it)
    do not count. Where the flat stern face is in view, its steepest change
    along the axis places the tail; where it is not (hidden by bubbles, or an
-   edge crossing it) and the fitted length is 1.5-6 px off the known one,
-   the tail follows from the nose and the known length, since bubbles along
-   the stern cone drag the narrowing profile while the nose is in clear water.
+   edge crossing it) and the fitted length is 1.5 px to 2 % off the known
+   one, the tail follows from the nose and the known length, since bubbles
+   along the stern cone drag the narrowing profile while the nose is in
+   clear water. A steepest change further from that point than the fitted
+   stern (by 1 px) is an edge in the bubbles, not the face.
 
 5. **Checks and orientation.** A measurement counts only where most body
    columns in view have an edge on the fitted silhouette, and an end only
@@ -68,9 +70,11 @@ REFINE_ITER = 8           # sub-pixel passes (edge search window follows the fit
 EDGE_WIN = 2.5            # px, edge search window about the fitted silhouette
 PLAUSIBLE = 0.06          # both ends within this fraction of L of the prediction
 VIEW_MARGIN = 2.0         # px beyond the expected silhouette that must be in view for a column
-TAIL_SLACK_PX = 1.5       # px: without a stern face, a length off by more than this ...
-TAIL_SHIFT_MAX = 6.0      # px: ... and at most this puts the tail at the known length from the nose
-LOST_AFTER = 3            # sampled frames without a measurement after which the prediction is dropped
+TAIL_SLACK_PX = 1.5       # px: no stern face and the length off by more (up to LENGTH_TOL):
+#                           the tail from the nose and the known length
+FACE_SLACK_PX = 1.0       # px: a stern face this much further than the fit from the known
+#                           length behind the nose is an edge in the bubbles
+LOST_AFTER = 3            # sampled frames without a measurement: the prediction is dropped
 LENGTH_TOL = 0.02         # |measured / known length - 1| above which the length is refitted
 END_MARGIN = 0.5          # px beyond an end that must be in view for the end to count as seen
 
@@ -638,13 +642,18 @@ class UnderwaterTracker:
         # the flat stern face is an edge across the axis: where it is in view
         # its steepest change along the axis places the tail directly
         sf = _face_station(src, c, e, s_t, body.r_tail_px * scale)
+        s_h = s_t + scale * L
+        head_seen = self._seen(s, colv, s_h, -1.0)
+        if sf is not None and head_seen \
+                and abs(sf - (s_h - L)) > abs(s_t - (s_h - L)) + FACE_SLACK_PX:
+            # a steepest change further from the known length behind the
+            # nose than the fitted stern: an edge in the bubbles, not the face
+            sf = None
         if sf is not None and abs(sf - s_t) < FACE_REACH:
-            s_h = s_t + scale * L
-            if self._seen(s, colv, s_h, -1.0):
+            if head_seen:
                 scale = (s_h - sf) / L
             s_t = sf
-        elif TAIL_SLACK_PX < abs(scale - 1.0) * L <= TAIL_SHIFT_MAX \
-                and self._seen(s, colv, s_t + scale * L, -1.0):
+        elif TAIL_SLACK_PX < abs(scale - 1.0) * L <= LENGTH_TOL * L and head_seen:
             # no stern face found (hidden by bubbles, or a crossing edge): the
             # stern rests on the narrowing profile alone, which bubbles along
             # the stern cone can drag; with the length that far off, the tail
