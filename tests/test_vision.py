@@ -241,3 +241,34 @@ def test_orientation_of_a_run_follows_the_motion():
     assert orient_by_motion(dets) == 4
     assert all(d.head_px[0] > d.tail_px[0] for _, d in dets)
     assert orient_by_motion(dets) == 0   # already right: nothing changes
+
+
+def test_tracking_does_not_depend_on_opencvs_thread_count():
+    # oracle: the same frames (the under-water window, every 5th, as the run
+    # samples it) tracked with OpenCV set to 1 and to 4 worker
+    # threads give identical tables (cv2.warpAffine alone does not: the
+    # tracker runs OpenCV single-threaded while it works, and restores it)
+    import cv2
+
+    synth = pytest.importorskip("pipeline.synth.scenarios")
+    from pipeline.synth.render import render_frame
+
+    sc = synth.make_scenario("paper", 0)
+    c = sc.camera("underwater")
+    cam = Camera("underwater", Path("unused.mp4"), c.fps, c.sample_every, c.mm_per_px,
+                 c.origin_px, c.travel, c.water_line_y_mm, c.t0_s)
+    veh = Vehicle(sc.length_m, sc.mass_kg, sc.cg_from_tail_m, sc.pitch_inertia_kgm2)
+    ks = list(range(30, 160, 5))
+    frames = [cv2.cvtColor(render_frame(sc, "underwater", k), cv2.COLOR_BGR2GRAY) for k in ks]
+    bg = median_background(frames)
+    old = cv2.getNumThreads()
+    try:
+        out = []
+        for n in (1, 4):
+            cv2.setNumThreads(n)
+            out.append(track_frames(zip(ks, frames), bg, cam, veh))
+            assert cv2.getNumThreads() == n
+    finally:
+        cv2.setNumThreads(old)
+    cols = ["head_u_px", "head_v_px", "tail_u_px", "tail_v_px", "ok"]
+    assert np.array_equal(out[0][cols].to_numpy(), out[1][cols].to_numpy(), equal_nan=True)

@@ -246,15 +246,17 @@ def track_video(video_path: str | Path, camera: Camera, vehicle: Vehicle,
     # on shore without OpenCV's worker threads; under water unchanged: some
     # of the OpenCV operations it uses give (slightly) different results with
     # another number of threads
-    with _opencv_threads(OPENCV_THREADS if medium == "air" else None):
+    with _opencv_threads(OPENCV_THREADS):
         return _track_video(video_path, camera, vehicle, every, overlay, quiet, medium)
 
 
-# OpenCV's own worker threads for the many small operations of the on-shore
-# tracker (strip resampling, thresholds, the grey conversion of each frame):
-# their hand-offs cost more than they save, and the decoder (FFmpeg's
-# threads) and the tracker's decoding thread use the other core. The on-shore
-# results do not depend on it. Restored afterwards.
+# OpenCV's own worker threads while tracking, on shore and under water. One:
+# for the many small operations of the tracker (strip resampling, thresholds,
+# the grey conversion of each frame) their hand-offs cost more than they save,
+# and the decoder (FFmpeg's threads) and the tracker's decoding thread use the
+# other core; and cv2.warpAffine (the strip resampling) does not give the same
+# values with one thread as with several, which moved under-water rows by up
+# to 1.2 px between machines with different core counts. Restored afterwards.
 OPENCV_THREADS = 1
 
 
@@ -379,6 +381,14 @@ def track_frames(frames, background: np.ndarray, camera: Camera, vehicle: Vehicl
     uw = UnderwaterTracker(ctx) if medium == "water" else None
     dets: list[tuple[int, Detection]] = []
     held: list = []
+    with _opencv_threads(OPENCV_THREADS):
+        return _track_loop(frames, background, camera, vehicle, sink, progress, ctx, fore,
+                           tracker, uw, dets, held)
+
+
+def _track_loop(frames, background, camera, vehicle, sink, progress, ctx, fore, tracker, uw,
+                dets, held):
+    """The frame loop of :func:`track_frames` (OpenCV's thread count already set)."""
     try:
         for k, img in frames:
             if img.shape != background.shape:
@@ -403,7 +413,7 @@ def track_frames(frames, background: np.ndarray, camera: Camera, vehicle: Vehicl
         if sink is not None:
             sink.abort()
         raise
-    return _table(dets, camera, vehicle, body)
+    return _table(dets, camera, vehicle, ctx.body)
 
 
 def px_to_mm(camera: Camera, uv: np.ndarray) -> np.ndarray:
