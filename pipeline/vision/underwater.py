@@ -75,6 +75,7 @@ TAIL_SLACK_PX = 1.5       # px: no stern face and the length off by more (up to 
 FACE_SLACK_PX = 1.0       # px: a stern face this much further than the fit from the known
 #                           length behind the nose is an edge in the bubbles
 LOST_AFTER = 3            # sampled frames without a measurement: the prediction is dropped
+LOST_PLAUSIBLE = 0.10     # after a loss: a partial body within this fraction of L of the old track
 LENGTH_TOL = 0.02         # |measured / known length - 1| above which the length is refitted
 END_MARGIN = 0.5          # px beyond an end that must be in view for the end to count as seen
 
@@ -340,13 +341,18 @@ class UnderwaterTracker:
         self.ctx = ctx
         self.last: list = []   # [(k, head_px, tail_px)] of the last trusted measurements
         self.misses = 0        # sampled frames without a measurement since the last one
+        self.lost: list = []   # the last measurements before the track was lost
 
     def predict(self, k: int):
-        if not self.last:
+        return self._predict_from(self.last, k)
+
+    @staticmethod
+    def _predict_from(last: list, k: int):
+        if not last:
             return None
-        if len(self.last) == 1:
-            return self.last[-1][1], self.last[-1][2]
-        (k1, h1, t1), (k2, h2, t2) = self.last[-2], self.last[-1]
+        if len(last) == 1:
+            return last[-1][1], last[-1][2]
+        (k1, h1, t1), (k2, h2, t2) = last[-2], last[-1]
         a = (k - k2) / (k2 - k1)
         if a > 6:
             return h2, t2
@@ -376,27 +382,37 @@ class UnderwaterTracker:
                 if det.alt is None or not self._plausible(det.alt, pred):
                     continue
                 det = _swap(det)
+            if pred is None and self.lost and not det.ok:
+                # afresh after a loss: a body measured in part is kept only
+                # near where the old track would be (one end of a body leaving
+                # the picture is easily taken for the other)
+                old = self._predict_from(self.lost, k)
+                if not self._plausible(det, old, LOST_PLAUSIBLE):
+                    if det.alt is None or not self._plausible(det.alt, old, LOST_PLAUSIBLE):
+                        continue
+                    det = _swap(det)
             key = (det.ok, det.cg_from != "", -det.fit_rms if np.isfinite(det.fit_rms) else -9)
             if best is None or key > best[0]:
                 best = (key, det)
         if best is not None:
             return self._accept(k, best[1])
         self.misses += 1
-        if self.misses >= LOST_AFTER:
+        if self.misses >= LOST_AFTER and self.last:
             # lost: a prediction from measurements this old holds the search
             # to the wrong place; start afresh from the line pairs
-            self.last = []
+            self.lost, self.last = self.last, []
         return Detection(reason="not_found")
 
-    def _plausible(self, det: Detection, pred) -> bool:
+    def _plausible(self, det: Detection, pred, rel: float = PLAUSIBLE) -> bool:
         h, t = pred
-        tol = PLAUSIBLE * self.ctx.body.length_px
+        tol = rel * self.ctx.body.length_px
         return bool(np.hypot(*(det.head_px - h)) < tol and np.hypot(*(det.tail_px - t)) < tol)
 
     def _accept(self, k: int, det: Detection) -> Detection:
         if det.ok or det.cg_from:
             self.last = self.last[-1:] + [(k, det.head_px, det.tail_px)]
             self.misses = 0
+            self.lost = []
         return det
 
     def measure(self, med, gray, center, direction, head_prior=None, window=False) -> Detection:
@@ -736,7 +752,7 @@ def orient_by_motion(dets: list) -> int:
         runs.append(cur)
     measured = [i for i, (_, d) in enumerate(dets) if d.head_px is not None]
 
-    def motion(i, j, axis_of, mid_ok=False):
+    def motion(i, j, axis_of):
         # displacement of a common point from detection i to j along the axis
         # (tail -> head) of detection ``axis_of``; None without a common point
         di, dj, d = dets[i][1], dets[j][1], dets[axis_of][1]
@@ -744,11 +760,9 @@ def orient_by_motion(dets: list) -> int:
             return None   # dropped above (measured the wrong way only)
         u = d.head_px - d.tail_px
         u = u / np.hypot(*u)
-        if di.cg_from == dj.cg_from:
-            return float((_seen_point(dj) - _seen_point(di)) @ u)
-        if mid_ok:   # a different end in view: the mid-points, further apart in time
-            return float((0.5 * (dj.head_px + dj.tail_px - di.head_px - di.tail_px)) @ u)
-        return None
+        if di.cg_from != dj.cg_from:
+            return None   # a different end in view: no common point
+        return float((_seen_point(dj) - _seen_point(di)) @ u)
 
     swapped = 0
     for run in runs:
@@ -759,13 +773,19 @@ def orient_by_motion(dets: list) -> int:
                 vote, pairs = vote + m, pairs + 1
         if pairs == 0:
             # no two frames of the run share a point (a lone frame between
-            # unmeasured ones, say): its motion from the nearest measured
-            # frames before and after it, along its own axis
-            p0, p1 = measured.index(run[0]), measured.index(run[-1])
-            for a, b, ax in ((p0 - 1, p0, run[0]), (p1, p1 + 1, run[-1])):
-                if 0 <= a and b < len(measured):
-                    m = motion(measured[a], measured[b], ax, mid_ok=True)
-                    vote += 0.0 if m is None else m
+            # unmeasured ones, say): the motion of each of its frames with
+            # both ends measured from the nearest such frames before and after
+            # it (their mid-points do not depend on the orientation)
+            ends = [i for i in measured if dets[i][1].cg_from == "ends"]
+            for i in run:
+                if dets[i][1].cg_from != "ends":
+                    continue
+                before = [j for j in ends if j < run[0]]
+                after = [j for j in ends if j > run[-1]]
+                for a, b in ((before[-1] if before else None, i), (i, after[0] if after else None)):
+                    if a is not None and b is not None:
+                        m = motion(a, b, i)
+                        vote += 0.0 if m is None else m
         if vote < 0:
             for i in run:
                 k, d = dets[i]
