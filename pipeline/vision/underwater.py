@@ -75,7 +75,6 @@ TAIL_SLACK_PX = 1.5       # px: no stern face and the length off by more (up to 
 FACE_SLACK_PX = 1.0       # px: a stern face this much further than the fit from the known
 #                           length behind the nose is an edge in the bubbles
 LOST_AFTER = 3            # sampled frames without a measurement: the prediction is dropped
-LOST_PLAUSIBLE = 0.10     # after a loss: a partial body within this fraction of L of the old track
 LENGTH_TOL = 0.02         # |measured / known length - 1| above which the length is refitted
 END_MARGIN = 0.5          # px beyond an end that must be in view for the end to count as seen
 
@@ -387,8 +386,8 @@ class UnderwaterTracker:
                 # near where the old track would be (one end of a body leaving
                 # the picture is easily taken for the other)
                 old = self._predict_from(self.lost, k)
-                if not self._plausible(det, old, LOST_PLAUSIBLE):
-                    if det.alt is None or not self._plausible(det.alt, old, LOST_PLAUSIBLE):
+                if not self._plausible(det, old):
+                    if det.alt is None or not self._plausible(det.alt, old):
                         continue
                     det = _swap(det)
             key = (det.ok, det.cg_from != "", -det.fit_rms if np.isfinite(det.fit_rms) else -9)
@@ -403,9 +402,9 @@ class UnderwaterTracker:
             self.lost, self.last = self.last, []
         return Detection(reason="not_found")
 
-    def _plausible(self, det: Detection, pred, rel: float = PLAUSIBLE) -> bool:
+    def _plausible(self, det: Detection, pred) -> bool:
         h, t = pred
-        tol = rel * self.ctx.body.length_px
+        tol = PLAUSIBLE * self.ctx.body.length_px
         return bool(np.hypot(*(det.head_px - h)) < tol and np.hypot(*(det.tail_px - t)) < tol)
 
     def _accept(self, k: int, det: Detection) -> Detection:
