@@ -61,7 +61,6 @@ MEDIAN_KSIZE = 5          # px, speckle suppression (keeps straight edges in pla
 RIDGE_WIN = 9             # px across the axis: local mean removed from the gradient
 MIN_AXIS_FRACTION = 0.3   # visible fraction of the length needed for an axis
 CYLINDER_WEIGHT = 0.2     # template weight of the cylinder columns
-ORIENT_SURE = 3.0         # template score ratio above which one orientation is refined
 SUPPORT_PX = 1.0          # px, an edge within this of the fitted silhouette supports it
 MIN_END_SUPPORT = 0.5     # the same for the columns of one shaped end (ogive, stern cone)
 MIN_SUPPORT = 0.6         # share of supporting columns for a measurement to count
