@@ -23,6 +23,32 @@ MPP = 4.0
 REPEATS = 3
 
 
+def _pose(k: int):
+    """Centre (u, v) [px] and axis angle [rad] of the body in frame ``k``."""
+    t = k / N_FRAMES
+    # a looping path (a speed benchmark, not a flight): every pixel of the
+    # path is free of the body in most frames, as in a real run
+    cu = 512 + 250 * np.sin(2 * np.pi * 1.5 * t)
+    cv_ = 512 + 200 * np.sin(2 * np.pi * t + 0.5)
+    return cu, cv_, np.radians(30 + 40 * np.sin(2 * np.pi * t))
+
+
+def _accuracy(df) -> tuple[float, float]:
+    """Head and tail RMS error [px] of the ok rows against the drawn poses."""
+    from pipeline.model.geometry import Shape
+
+    r = Shape.paper(2.0).radius(np.array([1e-3, 2.0 - 1e-3]))
+    sign = 1.0 if r[1] < r[0] else -1.0   # the pointed end (the nose) at s = 2, else s = 0
+    ok = df["ok"].to_numpy() == 1
+    cu, cv_, ang = _pose(df["frame"].to_numpy()[ok])
+    half = sign * 0.5 * 2000.0 / MPP * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    c = np.stack([cu, cv_], axis=1)
+    head = df[["head_u_px", "head_v_px"]].to_numpy()[ok]
+    tail = df[["tail_u_px", "tail_v_px"]].to_numpy()[ok]
+    return (float(np.sqrt(np.mean(np.sum((head - (c + half)) ** 2, axis=1)))),
+            float(np.sqrt(np.mean(np.sum((tail - (c - half)) ** 2, axis=1)))))
+
+
 def _write_video(path: Path) -> None:
     import cv2
 
@@ -36,19 +62,17 @@ def _write_video(path: Path) -> None:
     lut_s = np.linspace(-0.01, 2.01, 4097)
     lut_r = shape.radius(lut_s).astype(np.float32)
     L = 2000.0 / MPP
-    # body sprite: coverage on a 2x supersampled axis-aligned grid, rotated per frame
+    # body coverage from the signed distance to its outline (a 1 px ramp),
+    # pixel centres at integer (u, v)
     half = int(L / 2 + 20)
     w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 1000.0, (SIZE, SIZE))
     for k in range(N_FRAMES):
-        t = k / N_FRAMES
-        # a looping path (a speed benchmark, not a flight): every pixel of the
-        # path is free of the body in most frames, as in a real run
-        cu = 512 + 250 * np.sin(2 * np.pi * 1.5 * t)
-        cv_ = 512 + 200 * np.sin(2 * np.pi * t + 0.5)
-        ang = np.radians(30 + 40 * np.sin(2 * np.pi * t))
+        cu, cv_, ang = _pose(k)
         e = np.array([np.cos(ang), np.sin(ang)])
-        u0, u1 = int(cu - half), int(cu + half)
-        v0, v1 = int(cv_ - half), int(cv_ + half)
+        # the sprite box clipped to the picture (a negative start would
+        # make an empty slice and a frame without the body)
+        u0, u1 = max(0, int(cu - half)), min(SIZE, int(cu + half))
+        v0, v1 = max(0, int(cv_ - half)), min(SIZE, int(cv_ + half))
         uu, vv = u[v0:v1, u0:u1] - cu, v[v0:v1, u0:u1] - cv_
         s = (uu * e[0] + vv * e[1]) * MPP / 1000 + 1.0
         n = (-uu * e[1] + vv * e[0]) * MPP / 1000
@@ -104,6 +128,8 @@ def _measure(path: Path) -> dict:
     ratio = trk_rate / dec_rate
     print(f"   bare decode: {dec_rate:.0f} frames/s ({n} frames)")
     print(f"   tracking   : {trk_rate:.0f} frames/s ({len(df)} frames, ok {df['ok'].mean():.3f})")
+    head_rms, tail_rms = _accuracy(df)
+    print(f"   accuracy   : head {head_rms:.2f} px, tail {tail_rms:.2f} px RMS on the ok frames")
     print(f"   ratio      : {ratio:.2f} (target >= 0.5) {'PASS' if ratio >= 0.5 else 'FAIL'}")
     # time split of the fastest tracking run (decode = decoding, grey
     # conversion and keeping the frames; background; measure)
@@ -113,6 +139,7 @@ def _measure(path: Path) -> dict:
           + f" (grey frames from: {route})")
     return {"decode_fps": dec_rate, "track_fps": trk_rate, "ratio": ratio,
             "ok_fraction": float(df["ok"].mean()), "target_ratio": 0.5,
+            "head_rms_px": head_rms, "tail_rms_px": tail_rms,
             "timing_s": tm, "grey_route": route}
 
 

@@ -347,7 +347,7 @@ def _track_video(video_path, camera, vehicle, every, overlay, quiet, medium):
         over = (_OverlaySink(overlay, camera, vehicle.cg_from_tail_m / vehicle.length_m)
                 if overlay is not None else None)
         df = track_frames(frames(), bg, camera, vehicle, medium=medium, sink=over,
-                          progress=bar)
+                          progress=bar, parallel=single_pass)
         t_end = time.perf_counter()
     # a body counts as found where something body-like was measured, even
     # poorly (rows flagged poor_fit are kept, with their reason)
@@ -362,58 +362,210 @@ def _track_video(video_path, camera, vehicle, every, overlay, quiet, medium):
     return df
 
 
+# On shore a long sequence is measured in CHUNKS pieces, each by its own
+# tracker that starts WARMUP frames before its piece (those rows are measured
+# again and dropped), so that every piece starts with a running track. The
+# pieces are fixed by the frame count alone, never by the machine: they run
+# in parallel (forked worker processes) where the platform forks and has a
+# second core, one after the other otherwise, with the same rows either way.
+# Under water the tracker keeps state across the whole run (a lost body, the
+# orientation settled by the motion) and runs in one piece.
+CHUNK_MIN_FRAMES = 200
+CHUNKS = 2
+WARMUP = 4
+
+
+def chunk_bounds(n: int, medium: str) -> list[tuple[int, int, int]]:
+    """Pieces ``(warm, start, end)`` of a sequence of ``n`` frames (indices into it).
+
+    Rows ``start:end`` of each piece are kept; rows ``warm:start`` only warm
+    its tracker up. One piece under water and below ``CHUNK_MIN_FRAMES``.
+    """
+    if medium == "water" or n < CHUNK_MIN_FRAMES:
+        return [(0, 0, n)]
+    edges = [round(i * n / CHUNKS) for i in range(CHUNKS + 1)]
+    return [(max(0, a - WARMUP), a, b) for a, b in zip(edges[:-1], edges[1:])]
+
+
 def track_frames(frames, background: np.ndarray, camera: Camera, vehicle: Vehicle,
-                 medium: str | None = None, sink=None, progress=None):
+                 medium: str | None = None, sink=None, progress=None, parallel: bool = True):
     """Track an iterable of ``(frame_index, grey uint8 image)`` against ``background``.
 
     The core of :func:`track_video` without the file handling: the caller
     supplies the frames (in increasing index order) and the background model
     (:func:`pipeline.vision.background.median_background`). ``sink`` (with
     ``add(k, image, detection)``, ``close()``, ``abort()``) receives every
-    frame's detection. Returns the track table (see :mod:`pipeline.vision`).
+    frame's detection. On shore the frames are collected and measured in the
+    pieces of :func:`chunk_bounds` (in parallel where possible; the rows do
+    not depend on it); ``parallel=False`` measures them one by one in one
+    piece, without holding them all (for sequences larger than memory).
+    Returns the track table (see :mod:`pipeline.vision`).
     """
     medium = medium or medium_of(camera)
     body = BodyModel(vehicle_shape(vehicle), camera.mm_per_px)
     h, w = background.shape
     ctx = FrameContext(body, (h, w), usable_rows(camera, h, medium))
-    fore = _Foreground(background, ctx.usable_rows, reduction_factor(body))
+    with _opencv_threads(OPENCV_THREADS):
+        if parallel and medium != "water":
+            frames = list(frames)
+            pieces = chunk_bounds(len(frames), medium)
+        else:
+            pieces = None
+        try:
+            if pieces is None or len(pieces) == 1:
+                dets = _detect(frames, background, ctx, medium, sink, progress)
+            else:
+                dets = _detect_pieces(frames, pieces, background, ctx, medium, progress)
+                if sink is not None:
+                    for (k, img), (_, det) in zip(frames, dets):
+                        sink.add(k, img, det)
+            if sink is not None:
+                sink.close()
+        except BaseException:
+            if sink is not None:
+                sink.abort()
+            raise
+    return _table(dets, camera, vehicle, body)
+
+
+def _detect(frames, background, ctx, medium, sink=None, progress=None):
+    """Detections ``[(k, Detection)]`` of one piece, by one tracker, in order."""
+    fore = _Foreground(background, ctx.usable_rows, reduction_factor(ctx.body))
     tracker = _Tracker(ctx)
     uw = UnderwaterTracker(ctx) if medium == "water" else None
     dets: list[tuple[int, Detection]] = []
     held: list = []
-    with _opencv_threads(OPENCV_THREADS):
-        return _track_loop(frames, background, camera, vehicle, sink, progress, ctx, fore,
-                           tracker, uw, dets, held)
-
-
-def _track_loop(frames, background, camera, vehicle, sink, progress, ctx, fore, tracker, uw,
-                dets, held):
-    """The frame loop of :func:`track_frames` (OpenCV's thread count already set)."""
-    try:
-        for k, img in frames:
-            if img.shape != background.shape:
-                raise InputError(f"frame {k}: size {img.shape} differs from the first frames "
-                                 f"{background.shape}")
-            det = uw.step(k, img) if uw is not None else tracker.step(k, img, fore.bind(img))
-            dets.append((k, det))
-            if sink is not None and uw is not None:
-                held.append((k, img))   # drawn once the orientation is settled
-            elif sink is not None:
+    for k, img in frames:
+        if img.shape != background.shape:
+            raise InputError(f"frame {k}: size {img.shape} differs from the first frames "
+                             f"{background.shape}")
+        det = uw.step(k, img) if uw is not None else tracker.step(k, img, fore.bind(img))
+        dets.append((k, det))
+        if sink is not None and uw is not None:
+            held.append((k, img))   # drawn once the orientation is settled
+        elif sink is not None:
+            sink.add(k, img, det)
+        if progress is not None:
+            progress.update()
+    if uw is not None:
+        orient_by_motion(dets)
+        if sink is not None:
+            for (k, img), (_, det) in zip(held, dets):
                 sink.add(k, img, det)
-            if progress is not None:
-                progress.update()
-        if uw is not None:
-            orient_by_motion(dets)
-            if sink is not None:
-                for (k, img), (_, det) in zip(held, dets):
-                    sink.add(k, img, det)
-        if sink is not None:
-            sink.close()
-    except BaseException:
-        if sink is not None:
-            sink.abort()
-        raise
-    return _table(dets, camera, vehicle, ctx.body)
+    return dets
+
+
+class _Counted:
+    """A progress bar stand-in for a worker: counts frames into a shared integer."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def update(self, k: int = 1) -> None:
+        with self.value.get_lock():
+            self.value.value += k
+
+
+class _Skip:
+    """Pass progress on to ``bar`` after the first ``n`` frames (a piece's warm-up)."""
+
+    def __init__(self, bar, n: int):
+        self.bar = bar
+        self.n = n
+
+    def update(self, k: int = 1) -> None:
+        if self.n > 0:
+            used = min(self.n, k)
+            self.n -= used
+            k -= used
+        if k and self.bar is not None:
+            self.bar.update(k)
+
+
+def _fork_context():
+    """The multiprocessing 'fork' context when it can help here, else None."""
+    import multiprocessing as mp
+    import os
+
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    if cores < 2 or "fork" not in mp.get_all_start_methods():
+        return None
+    return mp.get_context("fork")
+
+
+def _detect_pieces(frames, pieces, background, ctx, medium, progress):
+    """Detections of every piece of :func:`chunk_bounds`, in frame order.
+
+    The first piece is measured here; the others, where the platform forks,
+    in worker processes at the same time (they see the frames without a
+    copy), else here one after the other. The rows are the same either way.
+    """
+    def run(piece, prog):
+        warm, start, end = piece
+        dets = _detect(frames[warm:end], background, ctx, medium,
+                       progress=_Skip(prog, start - warm))
+        return dets[start - warm:]
+
+    mpc = _fork_context()
+    if mpc is None:
+        out = []
+        for piece in pieces:
+            out.extend(run(piece, progress))
+        return out
+    workers = []
+    try:
+        for piece in pieces[1:]:
+            count = mpc.Value("l", 0)
+            recv, send = mpc.Pipe(duplex=False)
+
+            def work(piece=piece, send=send, count=count):
+                try:
+                    res = ("ok", run(piece, _Counted(count)))
+                except BaseException as exc:  # handed to the parent
+                    res = ("error", exc if isinstance(exc, Exception) else RuntimeError(repr(exc)))
+                try:
+                    send.send(res)
+                except Exception as exc:  # an unpicklable error
+                    send.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
+                send.close()
+
+            proc = mpc.Process(target=work, name="track-piece", daemon=True)
+            proc.start()
+            send.close()
+            workers.append((proc, recv, count))
+        shown = [0] * len(workers)
+
+        class _Both:  # the parent's bar also shows the workers' frames
+            def update(self, k: int = 1) -> None:
+                extra = 0
+                for i, (_, _, c) in enumerate(workers):
+                    v = c.value
+                    extra += v - shown[i]
+                    shown[i] = v
+                if progress is not None:
+                    progress.update(k + extra)
+
+        out = run(pieces[0], _Both())
+        for i, (proc, recv, count) in enumerate(workers):
+            while not recv.poll(0.1):
+                if not proc.is_alive() and not recv.poll(0):
+                    raise RuntimeError(f"a tracking worker died (exit code {proc.exitcode})")
+                _Both().update(0)
+            kind, res = recv.recv()
+            if kind == "error":
+                raise res
+            out.extend(res)
+        _Both().update(0)
+        return out
+    finally:
+        for proc, recv, _ in workers:
+            recv.close()
+            if proc.is_alive():
+                proc.terminate()
+            proc.join()
 
 
 def px_to_mm(camera: Camera, uv: np.ndarray) -> np.ndarray:

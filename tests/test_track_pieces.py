@@ -1,0 +1,87 @@
+"""On-shore tracking in pieces: the rows do not depend on how the pieces run.
+
+Oracle: bodies rendered from ``Shape.radius`` (Eq. 1) at known poses
+(``tests/test_vision.render_body``); the issue's 1 px target on head and tail,
+with the 0.35 px of the exact-silhouette test as tolerance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.errors import InputError
+from pipeline.vision import track as T
+from pipeline.vision import track_frames
+from test_vision import VEHICLE, camera, render_body
+
+MPP = 16.0
+
+
+def _moving_body(n, size=(200, 300), seed=5):
+    """``n`` frames of a body sliding and pitching; (frames, [(tail, head)])."""
+    rng = np.random.default_rng(seed)
+    frames, truth = [], []
+    for k in range(n):
+        ang = np.radians(10 + 1.5 * k)
+        c = np.array([120.0 + 1.7 * k, 90.0 + 0.6 * k])
+        tail = c - 0.5 * 2000.0 / MPP * np.array([np.cos(ang), np.sin(ang)])
+        img, head = render_body(tail, ang, MPP, size=size, ss=2)
+        img = img + rng.normal(0.0, 2.0, img.shape)
+        frames.append((k, np.clip(img + 0.5, 0, 255).astype(np.uint8)))
+        truth.append((tail, head))
+    return frames, truth
+
+
+@pytest.fixture
+def short_pieces(monkeypatch):
+    # a short sequence cut in pieces as a long one would be
+    monkeypatch.setattr(T, "CHUNK_MIN_FRAMES", 10)
+
+
+def test_chunk_bounds_depend_on_the_frame_count_only():
+    assert T.chunk_bounds(150, "air") == [(0, 0, 150)]
+    assert T.chunk_bounds(1000, "water") == [(0, 0, 1000)]
+    pieces = T.chunk_bounds(1001, "air")
+    assert len(pieces) == T.CHUNKS
+    assert pieces[0][:2] == (0, 0) and pieces[-1][2] == 1001
+    for (_, _, end), (warm, start, _) in zip(pieces[:-1], pieces[1:]):
+        assert start == end and warm == start - T.WARMUP
+
+
+def test_pieces_give_the_same_rows_forked_or_one_after_the_other(short_pieces, monkeypatch):
+    frames, truth = _moving_body(24)
+    bg = np.full(frames[0][1].shape, 180.0, np.float32)
+    assert len(T.chunk_bounds(len(frames), "air")) == 2
+    forked = track_frames(iter(frames), bg, camera(MPP), VEHICLE)
+    monkeypatch.setattr(T, "_fork_context", lambda: None)
+    serial = track_frames(iter(frames), bg, camera(MPP), VEHICLE)
+    assert forked.equals(serial)
+    assert forked["frame"].tolist() == list(range(24))
+    for (tail, head), (_, r) in zip(truth, forked.iterrows()):
+        assert r["ok"] == 1, r["reason"]
+        assert np.hypot(r["head_u_px"] - head[0], r["head_v_px"] - head[1]) < 0.35
+        assert np.hypot(r["tail_u_px"] - tail[0], r["tail_v_px"] - tail[1]) < 0.35
+
+
+def test_progress_counts_each_frame_once(short_pieces):
+    frames, _ = _moving_body(20)
+    bg = np.full(frames[0][1].shape, 180.0, np.float32)
+
+    class Bar:
+        n = 0
+
+        def update(self, k=1):
+            self.n += k
+
+    bar = Bar()
+    track_frames(iter(frames), bg, camera(MPP), VEHICLE, progress=bar)
+    assert bar.n == 20
+
+
+def test_an_error_in_a_worker_piece_reaches_the_caller(short_pieces):
+    frames, _ = _moving_body(20)
+    frames[15] = (15, frames[15][1][:-1])       # a frame of another size, second piece
+    bg = np.full(frames[0][1].shape, 180.0, np.float32)
+    with pytest.raises(InputError, match="frame 15: size"):
+        track_frames(iter(frames), bg, camera(MPP), VEHICLE)
