@@ -200,20 +200,13 @@ def test_foreign_footage_through_the_cli(tmp_path, camera):
     assert m["slope_rms"] < 0.3, m
 
 
-def test_foreign_footage_under_water_with_bubbles_is_not_lost(tmp_path):
-    # ten bright bubbles trailing the stern in every frame: the body is kept,
-    # never turned round, and what is flagged ok is right (the issue's
-    # targets on the ok rows); see the next test for the share of ok rows
-    m = _metrics(tmp_path, "underwater", bubbles=10)
+@pytest.mark.parametrize("bubbles", [10, 30])
+def test_foreign_footage_under_water_with_bubbles_meets_the_targets(tmp_path, bubbles):
+    # bright bubbles trailing the stern in every frame, some touching the
+    # stern face and continuing the outline: the targets on the fully
+    # visible frames, no swap, and what is flagged ok is right
+    m = _metrics(tmp_path, "underwater", bubbles=bubbles)
     assert m["swaps"] == 0, m
-    assert m["ok_frac"] >= 0.75, m
-    assert m["head_rms_ok"] < 1.0 and m["tail_rms_ok"] < 1.0 and m["slope_rms_ok"] < 0.3, m
-
-
-@pytest.mark.xfail(strict=False, reason="ten bubbles trailing the stern: ok on 39 of the 40 "
-                                        "fully visible frames (97.5 %; head 0.65 px, tail "
-                                        "0.74 px RMS meet the targets; docs/tracking.md)")
-def test_foreign_footage_under_water_with_bubbles_meets_the_targets(tmp_path):
-    m = _metrics(tmp_path, "underwater", bubbles=10)
     assert m["ok_frac"] >= 0.98, m
     assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m
+    assert m["head_rms_ok"] < 1.0 and m["tail_rms_ok"] < 1.0 and m["slope_rms_ok"] < 0.3, m

@@ -564,7 +564,6 @@ class UnderwaterTracker:
         # pass 2: sub-pixel edges on a lightly smoothed frame, axis and width
         src = cv2.GaussianBlur(gray, (0, 0), 1.0).astype(np.float32)
         src[~np.isfinite(med)] = np.nan
-        fit = None
         # the median filter of pass 1 cuts off the thin nose tip: each shaped
         # end is first re-placed on the edges of the unfiltered frame
         S, s, t = sample_strip(src, (0, 0), c, e, (s_t - 2 * R - 20, s_t + L + 2 * R + 20), t_half)
@@ -577,7 +576,84 @@ class UnderwaterTracker:
             s_t += dt_
         elif dn_ is not None:
             s_t += dn_
-        for it in range(REFINE_ITER):
+        st = self._iterate(src, c, e, s_t, scale, REFINE_ITER, fix=False)
+        if st is None:
+            return None
+        if st["full"] and abs(st["scale"] - 1.0) > LENGTH_TOL:
+            # both ends in view but the length far off the known one: one end
+            # slid along the axis (onto a bubble trail that continues the
+            # outline, say); refit at the known length from either end, each
+            # on the edges sampled for its own extent (the columns of the
+            # long fit would count the trail as body for both), and keep
+            # the better fit
+            best = None
+            for s0 in (st["s_t"], st["s_t"] + (st["scale"] - 1.0) * L):
+                cand = self._iterate(src, st["c"], st["e"], s0, 1.0, 3, fix=True)
+                if cand is not None and (best is None or cand["fit"].rms < best["fit"].rms):
+                    best = cand
+            if best is not None:
+                st = best
+        c, e, s_t, scale, fit = st["c"], st["e"], st["s_t"], st["scale"], st["fit"]
+        s, colv, lo, hi = st["s"], st["colv"], st["lo"], st["hi"]
+        ok_lo, ok_hi, strong, ax_t = st["ok_lo"], st["ok_hi"], st["strong"], st["ax_t"]
+        # the flat stern face is an edge across the axis: where it is in view
+        # its steepest change along the axis places the tail directly
+        sf = _face_station(src, c, e, s_t, body.r_tail_px * scale)
+        s_h = s_t + scale * L
+        head_seen = self._seen(s, colv, s_h, -1.0)
+        if sf is not None and head_seen \
+                and abs(sf - (s_h - L)) > abs(s_t - (s_h - L)) + FACE_SLACK_PX:
+            # a steepest change further from the known length behind the
+            # nose than the fitted stern: an edge in the bubbles, not the face
+            sf = None
+        if sf is not None and abs(sf - s_t) < FACE_REACH:
+            if head_seen:
+                scale = (s_h - sf) / L
+            s_t = sf
+        elif TAIL_SLACK_PX < abs(scale - 1.0) * L <= LENGTH_TOL * L and head_seen:
+            # no stern face found (hidden by bubbles, or a crossing edge): the
+            # stern rests on the narrowing profile alone, which bubbles along
+            # the stern cone can drag; with the length that far off, the tail
+            # follows from the nose and the known length
+            s_t += (scale - 1.0) * L
+            scale = 1.0
+        # orientation evidence: the share of the shaped-end columns in view
+        # (ogive, stern cone) whose two edges lie on the fitted profile
+        r_exp = 0.5 * scale * body.width((s - s_t) / scale)
+        ends_c = colv & (r_exp > 2.5) & (r_exp < 0.97 * R)
+        match = float((strong & ends_c).sum() / max(ends_c.sum(), 1))
+        fit.match = match
+        # support: share of the body columns in view whose edge lies on the
+        # fitted silhouette (the better side: one side may show no contrast)
+        body_c = colv & (r_exp > 2.5)
+        nb = max(int(body_c.sum()), 1)
+        on_lo = ok_lo & (np.abs((ax_t - lo) - r_exp) < SUPPORT_PX)
+        on_hi = ok_hi & (np.abs((hi - ax_t) - r_exp) < SUPPORT_PX)
+        fit.support = float(max((on_lo & body_c).sum(), (on_hi & body_c).sum()) / nb)
+        # each shaped end on its own (an end placed on the cylinder finds
+        # edges at the full radius, not on its narrowing profile)
+        u_rel = (s - s_t) / (scale * L)
+        on_any = on_lo | on_hi
+        for name, part in (("sup_tail", u_rel < 0.5), ("sup_head", u_rel >= 0.5)):
+            cols = ends_c & part
+            setattr(fit, name, float((on_any & cols).sum() / cols.sum()) if cols.sum() >= 4
+                    else float("nan"))
+        return c, s_t, scale, e, fit, s, colv
+
+    def _iterate(self, src, c, e, s_t, scale, n_iter, fix):
+        """Sub-pixel passes of :meth:`_refine` from tail station ``s_t`` and ``scale``.
+
+        Each pass samples the edges for the current extent, refits the axis
+        and then the width profile (at the known length with ``fix`` or
+        when an end is out of view). Returns the last pass's state (axis,
+        stations, fit, edges) or None when too few edges were found.
+        """
+        body = self.ctx.body
+        L = body.length_px
+        R = body.r_max_px
+        t_half = 1.6 * R + 10
+        fit = full = None
+        for it in range(n_iter):
             S, s, t = sample_strip(src, (0, 0), c, e, (s_t - 2 * R - 6, s_t + scale * L + 2 * R + 6),
                                    t_half)
             u = (s - s_t) / scale
@@ -624,13 +700,13 @@ class UnderwaterTracker:
             tail_seen = self._seen(s, colv, s_t, +1.0)
             head_seen = self._seen(s, colv, s_t + scale * L, -1.0)
             full = tail_seen and head_seen
-            if not full and scale != 1.0:
+            if (fix or not full) and scale != 1.0:
                 # one end out of view: the length is the known one (the
                 # shift of the unseen end found above means nothing)
                 if head_seen:
                     s_t += (scale - 1.0) * L
                 scale = 1.0
-            f = fit_profile(body, ss, ww, wv, reverse=False, fix_scale=not full,
+            f = fit_profile(body, ss, ww, wv, reverse=False, fix_scale=fix or not full,
                             init=(s_t, scale, 1.0), max_iter=8)
             if f is None:
                 return None
@@ -639,63 +715,10 @@ class UnderwaterTracker:
             s_t, scale = f.s_tail, f.scale
             if moved < 0.05 and abs(a) < 0.05 and it >= 1:
                 break
-        if full and abs(scale - 1.0) > LENGTH_TOL:
-            # both ends in view but the length far off the known one: one end
-            # slid along the axis (onto a bubble trail that continues the
-            # outline, say); refit at the known length from either end and
-            # keep the better fit
-            best = None
-            for s0 in (s_t, s_t + (scale - 1.0) * L):
-                f = fit_profile(body, ss, ww, wv, reverse=False, fix_scale=True,
-                                init=(s0, 1.0, 1.0), max_iter=8)
-                if f is not None and (best is None or f.rms < best.rms):
-                    best = f
-            if best is not None:
-                fit = best
-                s_t, scale = best.s_tail, best.scale
-        # the flat stern face is an edge across the axis: where it is in view
-        # its steepest change along the axis places the tail directly
-        sf = _face_station(src, c, e, s_t, body.r_tail_px * scale)
-        s_h = s_t + scale * L
-        head_seen = self._seen(s, colv, s_h, -1.0)
-        if sf is not None and head_seen \
-                and abs(sf - (s_h - L)) > abs(s_t - (s_h - L)) + FACE_SLACK_PX:
-            # a steepest change further from the known length behind the
-            # nose than the fitted stern: an edge in the bubbles, not the face
-            sf = None
-        if sf is not None and abs(sf - s_t) < FACE_REACH:
-            if head_seen:
-                scale = (s_h - sf) / L
-            s_t = sf
-        elif TAIL_SLACK_PX < abs(scale - 1.0) * L <= LENGTH_TOL * L and head_seen:
-            # no stern face found (hidden by bubbles, or a crossing edge): the
-            # stern rests on the narrowing profile alone, which bubbles along
-            # the stern cone can drag; with the length that far off, the tail
-            # follows from the nose and the known length
-            s_t += (scale - 1.0) * L
-            scale = 1.0
-        # orientation evidence: the share of the shaped-end columns in view
-        # (ogive, stern cone) whose two edges lie on the fitted profile
-        r_exp = 0.5 * scale * body.width((s - s_t) / scale)
-        ends_c = colv & (r_exp > 2.5) & (r_exp < 0.97 * R)
-        match = float((strong & ends_c).sum() / max(ends_c.sum(), 1))
-        fit.match = match
-        # support: share of the body columns in view whose edge lies on the
-        # fitted silhouette (the better side: one side may show no contrast)
-        body_c = colv & (r_exp > 2.5)
-        nb = max(int(body_c.sum()), 1)
-        on_lo = ok_lo & (np.abs((ax_t - lo) - r_exp) < SUPPORT_PX)
-        on_hi = ok_hi & (np.abs((hi - ax_t) - r_exp) < SUPPORT_PX)
-        fit.support = float(max((on_lo & body_c).sum(), (on_hi & body_c).sum()) / nb)
-        # each shaped end on its own (an end placed on the cylinder finds
-        # edges at the full radius, not on its narrowing profile)
-        u_rel = (s - s_t) / (scale * L)
-        on_any = on_lo | on_hi
-        for name, part in (("sup_tail", u_rel < 0.5), ("sup_head", u_rel >= 0.5)):
-            cols = ends_c & part
-            setattr(fit, name, float((on_any & cols).sum() / cols.sum()) if cols.sum() >= 4
-                    else float("nan"))
-        return c, s_t, scale, e, fit, s, colv
+        if fit is None:
+            return None
+        return dict(c=c, e=e, s_t=s_t, scale=scale, fit=fit, full=full, s=s, colv=colv,
+                    lo=lo, hi=hi, ok_lo=ok_lo, ok_hi=ok_hi, strong=strong, ax_t=ax_t)
 
     @staticmethod
     def _seen(s, colv, s0, inward) -> bool:
