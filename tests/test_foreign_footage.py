@@ -64,7 +64,8 @@ def _coverage(pts):
     return cv2.resize(big.astype(np.float32) / 255.0, (W, H), interpolation=cv2.INTER_AREA)
 
 
-def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles: int = 0):
+def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles: int = 0,
+                 noise: float = 2.0):
     import cv2
 
     rng = np.random.default_rng(seed)
@@ -115,7 +116,7 @@ def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles:
         if camera == "underwater":   # the surface mirrors the scene below it
             top = int(wl_v)
             img[:top] = 0.6 * img[2 * top - 1:top - 1:-1]
-        img += rng.normal(0.0, 2.0, img.shape)
+        img += rng.normal(0.0, noise, img.shape)
         vw.write(np.clip(img + 0.5, 0, 255).astype(np.uint8))
         rows.append((k, *head, *tail, float(np.degrees(ang))))
     vw.release()
@@ -163,8 +164,8 @@ def _errors(df, truth):
     return eh, et, swap, (df.slope_deg - T.slope_deg).to_numpy()
 
 
-def _metrics(folder: Path, camera: str, bubbles: int = 0) -> dict:
-    _, truth, mpp, wl_v = _write_scene(folder, camera, bubbles=bubbles)
+def _metrics(folder: Path, camera: str, bubbles: int = 0, noise: float = 2.0) -> dict:
+    _, truth, mpp, wl_v = _write_scene(folder, camera, bubbles=bubbles, noise=noise)
     df = _track(folder, camera)
     assert len(df) == len(truth)
     eh, et, swap, es = _errors(df, truth)
@@ -198,6 +199,17 @@ def test_foreign_footage_through_the_cli(tmp_path, camera):
     assert m["ok_frac"] >= 0.98, m
     assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0, m
     assert m["slope_rms"] < 0.3, m
+
+
+def test_foreign_footage_on_shore_with_strong_noise(tmp_path):
+    # sensor noise of 6 grey levels (three times the other scenes) at a body
+    # contrast of about 130: the first frames, tracked from one measurement
+    # only, once ended 4-6 px off and were flagged ok
+    m = _metrics(tmp_path, "onshore", noise=6.0)
+    assert m["swaps"] == 0, m
+    assert m["ok_frac"] >= 0.98, m
+    assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m
+    assert m["head_rms_ok"] < 1.0 and m["tail_rms_ok"] < 1.0, m
 
 
 @pytest.mark.parametrize("bubbles", [10, 30])

@@ -67,6 +67,15 @@ def usable_rows(camera: Camera, height: int, medium: str) -> tuple[float, float]
     return (-0.5, min(v_wl, height - 0.5))
 
 
+# px: an end of a one-strip (fast path) measurement further than this from
+# the prediction sends the frame to the full measurement. Flight in air is
+# predicted from the last two frames to under a pixel (the one-strip ends were
+# within 0.8 px of it on 99 % of the frames of the synthetic runs, every 2nd
+# frame, and of the benchmark video); a fit that ends further away has found
+# a real change or has not converged in its two iterations.
+FAST_TRUST_PX = 2.0
+
+
 @dataclass
 class _Tracker:
     ctx: FrameContext
@@ -92,7 +101,9 @@ class _Tracker:
         body = self.ctx.body
         pred = self.predict(k)
         tried = []
-        near = self.last is not None and k - self.last[-1][0] <= 2
+        # the fast path needs a prediction to a pixel or two: a velocity
+        # (two measurements) and no more than one frame skipped
+        near = self.last is not None and len(self.last) >= 2 and k - self.last[-1][0] <= 2
         if near and k - self.cache.get("frame", k) > 2:
             # the shading level was measured before a gap (frames not tracked
             # by the fast path): the body has moved on, measure it again
@@ -108,7 +119,16 @@ class _Tracker:
                           self.contrast, h, fast=near, cache=self.cache)
             tried.append(det)
             if det.head_px is not None and self._plausible(det, pred):
-                return self._accept(k, det)
+                if not near or self._as_predicted(det, pred):
+                    return self._accept(k, det)
+                # the one-strip fit ended far from a prediction that is good
+                # to a pixel (it may not have converged): measure in full
+                det = measure(self.ctx, pair, (0, 0), sigma, (det.head_px + det.tail_px) / 2.0,
+                              det.head_px - det.tail_px, self.polarity, self.contrast, h,
+                              fast=False, cache=self.cache)
+                tried.append(det)
+                if det.head_px is not None and self._plausible(det, pred):
+                    return self._accept(k, det)
         ds, sigma = fg("reduced")
         pair, _ = fg("pair")
         center = None if pred is None else (pred[0] + pred[1]) / 2.0
@@ -134,6 +154,11 @@ class _Tracker:
         tol = 0.25 * self.ctx.body.length_px
         return (np.hypot(*(det.head_px - h)) < tol and np.hypot(*(det.tail_px - t)) < tol
                 and (det.ok or det.reason == "partly_visible"))
+
+    def _as_predicted(self, det: Detection, pred) -> bool:
+        h, t = pred
+        return bool(np.hypot(*(det.head_px - h)) <= FAST_TRUST_PX
+                    and np.hypot(*(det.tail_px - t)) <= FAST_TRUST_PX)
 
     def _accept(self, k: int, det: Detection) -> Detection:
         if det.ok or det.reason == "partly_visible":
