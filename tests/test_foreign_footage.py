@@ -212,12 +212,15 @@ def test_foreign_footage_on_shore_with_strong_noise(tmp_path):
     assert m["head_rms_ok"] < 1.0 and m["tail_rms_ok"] < 1.0, m
 
 
-@pytest.mark.parametrize("bubbles", [10, 30])
-def test_foreign_footage_under_water_with_bubbles_meets_the_targets(tmp_path, bubbles):
+@pytest.mark.parametrize("bubbles, noise", [(10, 2.0), (30, 2.0), (30, 6.0)])
+def test_foreign_footage_under_water_with_bubbles_meets_the_targets(tmp_path, bubbles, noise):
     # bright bubbles trailing the stern in every frame, some touching the
     # stern face and continuing the outline: the targets on the fully
-    # visible frames, no swap, and what is flagged ok is right
-    m = _metrics(tmp_path, "underwater", bubbles=bubbles)
+    # visible frames, no swap, and what is flagged ok is right. With strong
+    # noise the width profile cannot tell nose from stern in many frames
+    # (the track started the wrong way round and was lost at frame 25): the
+    # motion along the track decides
+    m = _metrics(tmp_path, "underwater", bubbles=bubbles, noise=noise)
     assert m["swaps"] == 0, m
     assert m["ok_frac"] >= 0.98, m
     assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m

@@ -91,6 +91,8 @@ class _Tracker:
             _, h, t = self.last[-1]
             return h, t
         (k1, h1, t1), (k2, h2, t2) = self.last[-2], self.last[-1]
+        if float((h1 - t1) @ (h2 - t2)) < 0:   # turned round: the same end follows itself
+            h1, t1 = t1, h1
         a = (k - k2) / (k2 - k1)
         if a > 6:  # too far to extrapolate
             return h2, t2

@@ -73,6 +73,7 @@ TAIL_SLACK_PX = 1.5       # px: no stern face and the length off by more (up to 
 #                           the tail from the nose and the known length
 FACE_SLACK_PX = 1.0       # px: a stern face this much further than the fit from the known
 #                           length behind the nose is an edge in the bubbles
+MOTION_MIN_PX = 1.0       # px between sampled frames: a track moving stern first by more is turned
 LOST_AFTER = 3            # sampled frames without a measurement: the prediction is dropped
 LENGTH_TOL = 0.02         # |measured / known length - 1| above which the length is refitted
 END_MARGIN = 0.5          # px beyond an end that must be in view for the end to count as seen
@@ -337,7 +338,9 @@ class UnderwaterTracker:
 
     def __init__(self, ctx: FrameContext):
         self.ctx = ctx
-        self.last: list = []   # [(k, head_px, tail_px)] of the last trusted measurements
+        # [(k, head_px, tail_px, other)] of the last trusted measurements;
+        # ``other`` the (head, tail) of the other orientation's fit, or None
+        self.last: list = []
         self.misses = 0        # sampled frames without a measurement since the last one
         self.lost: list = []   # the last measurements before the track was lost
 
@@ -350,7 +353,11 @@ class UnderwaterTracker:
             return None
         if len(last) == 1:
             return last[-1][1], last[-1][2]
-        (k1, h1, t1), (k2, h2, t2) = last[-2], last[-1]
+        (k1, h1, t1, _), (k2, h2, t2, _) = last[-2], last[-1]
+        if float((h1 - t1) @ (h2 - t2)) < 0:
+            # measured the other way round (the motion settles it at the
+            # end): the same end follows the same end
+            h1, t1 = t1, h1
         a = (k - k2) / (k2 - k1)
         if a > 6:
             return h2, t2
@@ -361,6 +368,8 @@ class UnderwaterTracker:
         ctx = self.ctx
         body = ctx.body
         med = preprocess(gray, ctx.usable_rows)
+        if self._moving_stern_first():
+            self._turn_round()
         pred = self.predict(k)
         if pred is not None:
             h, t = pred
@@ -401,6 +410,32 @@ class UnderwaterTracker:
             self.lost, self.last = self.last, []
         return Detection(reason="not_found")
 
+    def _moving_stern_first(self) -> bool:
+        """The last two measurements moved backwards along their axis (by MOTION_MIN_PX).
+
+        A body under water moves nose first (:func:`orient_by_motion`); a
+        track that moves stern first was measured the wrong way round, where
+        the width profile could not tell the ends apart (bubbles, noise).
+        """
+        if len(self.last) < 2:
+            return False
+        (_, h1, t1, _), (_, h2, t2, _) = self.last[-2], self.last[-1]
+        u = h2 - t2
+        if float((h1 - t1) @ u) <= 0:
+            return False
+        u = u / np.hypot(*u)
+        return float(((h2 + t2) - (h1 + t1)) @ u) / 2.0 < -MOTION_MIN_PX
+
+    def _turn_round(self) -> None:
+        """The track's measurements in their other orientation (its fit where there is one)."""
+        turned = []
+        for k, h, t, other in self.last:
+            if other is not None:
+                turned.append((k, other[0], other[1], (h, t)))
+            else:
+                turned.append((k, t, h, None))
+        self.last = turned
+
     def _plausible(self, det: Detection, pred) -> bool:
         h, t = pred
         tol = PLAUSIBLE * self.ctx.body.length_px
@@ -408,7 +443,9 @@ class UnderwaterTracker:
 
     def _accept(self, k: int, det: Detection) -> Detection:
         if det.ok or det.cg_from:
-            self.last = self.last[-1:] + [(k, det.head_px, det.tail_px)]
+            other = None if det.alt is None or det.alt.head_px is None else (
+                det.alt.head_px, det.alt.tail_px)
+            self.last = self.last[-1:] + [(k, det.head_px, det.tail_px, other)]
             self.misses = 0
             self.lost = []
         return det
@@ -752,7 +789,10 @@ def orient_by_motion(dets: list) -> int:
     of measured frames whose axis keeps its sense. Where the summed motion
     along the axis of a run is negative, every detection of the run is
     replaced by its other orientation (``Detection.alt``; a detection without
-    one is dropped, ``reason = orientation_unsure``). Returns the number of
+    one is dropped, ``reason = orientation_unsure``). Where the summed motion
+    exceeds ``MOTION_MIN_PX`` either way, a detection flagged only for an
+    orientation its width profile could not tell (``orientation_unsure``,
+    both ends measured) is kept as measured (``ok``). Returns the number of
     detections swapped.
     """
     runs, cur = [], []
@@ -816,4 +856,11 @@ def orient_by_motion(dets: list) -> int:
                 else:
                     # measured the wrong way round, the other way not at all
                     dets[i] = (k, Detection(reason="orientation_unsure", visible=d.visible))
+        if abs(vote) > MOTION_MIN_PX:
+            # the motion settles the run's orientation: a frame whose only
+            # flaw was an orientation its profile could not tell is measured
+            for i in run:
+                d = dets[i][1]
+                if d.reason == "orientation_unsure" and d.cg_from == "ends":
+                    d.ok, d.reason = True, ""
     return swapped
