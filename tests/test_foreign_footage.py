@@ -65,7 +65,7 @@ def _coverage(pts):
 
 
 def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles: int = 0,
-                 noise: float = 2.0):
+                 noise: float = 2.0, entry: bool = False):
     import cv2
 
     rng = np.random.default_rng(seed)
@@ -95,7 +95,11 @@ def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles:
         # background needs every pixel free of it in most frames): 20 m/s on
         # shore, 14 m/s under water
         t = k / FPS
-        if camera == "onshore":
+        if camera == "onshore" and entry:
+            # steeper and lower: the nose reaches the water line at frame 26
+            ang = np.radians(20 + 100 * t)
+            c = np.array([120 + 1500 * t, 200 + 1700 * t])
+        elif camera == "onshore":
             ang = np.radians(20 + 100 * t)            # 20 -> 36 deg over the clip
             c = np.array([120 + 2000 * t, 150 + 800 * t])
         else:
@@ -111,6 +115,14 @@ def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles:
                 cv2.circle(img, (int(p[0]), int(p[1])), int(rng.uniform(2, 6)),
                            (190, 200, 200), -1, cv2.LINE_AA)
         a = _coverage(_outline(tail, ang, mpp))[..., None]
+        if camera == "onshore" and entry:
+            a[int(wl_v):] = 0.0       # under the surface: not seen from the shore
+            if np.any(_outline(tail, ang, mpp)[:, 1] > wl_v):
+                for _ in range(15):   # splash drops about the entry point
+                    p = np.array([head[0] - (head[1] - wl_v) / np.tan(ang) + rng.normal(0, 25),
+                                  wl_v - abs(rng.normal(0, 15))])
+                    cv2.circle(img, (int(p[0]), int(p[1])), int(rng.uniform(2, 5)),
+                               (250, 250, 250), -1, cv2.LINE_AA)
         q = np.clip(((uu - c[0]) * -e[1] + (vv - c[1]) * e[0]) / (100.0 / mpp), -1, 1)[..., None]
         img = img * (1 - a) + body * (1 + 0.25 * q) * a
         if camera == "underwater":   # the surface mirrors the scene below it
@@ -164,8 +176,15 @@ def _errors(df, truth):
     return eh, et, swap, (df.slope_deg - T.slope_deg).to_numpy()
 
 
-def _metrics(folder: Path, camera: str, bubbles: int = 0, noise: float = 2.0) -> dict:
-    _, truth, mpp, wl_v = _write_scene(folder, camera, bubbles=bubbles, noise=noise)
+def _text(col: pd.Series) -> np.ndarray:
+    """A text column of track.csv (empty cells read as NaN) as strings."""
+    return col.astype("string").fillna("").to_numpy(str)
+
+
+def _metrics(folder: Path, camera: str, bubbles: int = 0, noise: float = 2.0,
+             entry: bool = False) -> dict:
+    _, truth, mpp, wl_v = _write_scene(folder, camera, bubbles=bubbles, noise=noise,
+                                       entry=entry)
     df = _track(folder, camera)
     assert len(df) == len(truth)
     eh, et, swap, es = _errors(df, truth)
@@ -183,7 +202,19 @@ def _metrics(folder: Path, camera: str, bubbles: int = 0, noise: float = 2.0) ->
     def rms(x, m):
         return float(np.sqrt(np.mean(x[m] ** 2))) if m.any() else float("nan")
 
+    # the CG (Eq. 21: 1.08 m of 2 m from the tail) of the rows with part of the body in view
+    T = truth.set_index("frame").loc[df["frame"]]
+    f = 1.08 / L_M
+    cg_err_mm = mpp * np.hypot(
+        (df.tail_u_px + f * (df.head_u_px - df.tail_u_px) - (T.tu + f * (T.hu - T.tu))).to_numpy(),
+        (df.tail_v_px + f * (df.head_v_px - df.tail_v_px) - (T.tv + f * (T.hv - T.tv))).to_numpy())
+    part = ~full & meas
+    measured_part = part & (_text(df["reason"]) == "partly_visible")
     return dict(full=int(full.sum()), ok_frac=float(ok[full].mean()),
+                part_ends=int(np.sum(part & (_text(df["cg_from"]) == "ends"))),
+                part_n=int(measured_part.sum()),
+                part_cg_max_mm=float(cg_err_mm[measured_part].max()) if measured_part.any()
+                else float("nan"),
                 swaps=int(np.sum(swap & meas)),
                 head_rms=rms(eh, full & meas), tail_rms=rms(et, full & meas),
                 slope_rms=rms(es, full & meas),
@@ -210,6 +241,20 @@ def test_foreign_footage_on_shore_with_strong_noise(tmp_path):
     assert m["ok_frac"] >= 0.98, m
     assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m
     assert m["head_rms_ok"] < 1.0 and m["tail_rms_ok"] < 1.0, m
+
+
+def test_foreign_footage_on_shore_nose_into_the_water(tmp_path):
+    # the flight ends in the water (hidden from the shore), with splash drops
+    # about the entry point: a body cut by the water line is measured from
+    # its tail and the known length, never as a whole short body (it once
+    # was: 'ends' with the CG 56-319 mm off). There is no target for such
+    # rows; 30 mm is 3 px (measured: 26 mm where the nose is 10 px under the
+    # line and the cut columns pull the stern 2 px along the axis)
+    m = _metrics(tmp_path, "onshore", entry=True)
+    assert m["full"] >= 20 and m["ok_frac"] >= 0.98, m
+    assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m
+    assert m["part_ends"] == 0, m
+    assert m["part_n"] >= 2 and m["part_cg_max_mm"] < 30.0, m
 
 
 @pytest.mark.parametrize("bubbles, noise", [(10, 2.0), (30, 2.0), (30, 6.0)])

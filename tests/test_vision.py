@@ -272,3 +272,32 @@ def test_tracking_does_not_depend_on_opencvs_thread_count():
         cv2.setNumThreads(old)
     cols = ["head_u_px", "head_v_px", "tail_u_px", "tail_v_px", "ok"]
     assert np.array_equal(out[0][cols].to_numpy(), out[1][cols].to_numpy(), equal_nan=True)
+
+
+@pytest.mark.parametrize("below_px", [8.0, 30.0, 80.0])
+def test_nose_under_the_water_line_is_not_a_short_body(below_px):
+    # on shore the rows below the water line are hidden: a nose under it
+    # leaves a body cut at the line, not a short whole body. The surface is
+    # drawn 3 px above the configured water line (a line calibrated a little
+    # low, a band of waves), so the cut is in usable view. Oracle: the pose;
+    # the tail is measured (< 0.5 px, as the partly-visible test) and the
+    # rest follows from the known length (CG within 1 px)
+    mpp = 8.0
+    wl_v = 300.0
+    ang = np.radians(35.0)
+    e = np.array([np.cos(ang), np.sin(ang)])
+    L = 2000.0 / mpp
+    head_v = wl_v + below_px
+    tail = np.array([420.0, head_v]) - L * e
+    img, head = render_body(tail, ang, mpp)
+    img[int(wl_v) - 3:] = 120.0       # the water, 3 px above the configured line
+    img = np.clip(img + 0.5, 0, 255).astype(np.uint8)
+    bg = np.full(img.shape, 180.0, np.float32)
+    bg[int(wl_v) - 3:] = 120.0
+    cam = camera(mpp, water_line_y_mm=-wl_v * mpp)
+    r = track_frames(iter([(0, img)]), bg, cam, VEHICLE).iloc[0]
+    assert r["ok"] == 0 and r["cg_from"] == "tail_and_length", r["reason"]
+    assert np.hypot(r["tail_u_px"] - tail[0], r["tail_v_px"] - tail[1]) < 0.5
+    cg = tail + 0.54 * (head - tail)
+    cg_px = np.array([r["cg_x_mm"], -r["cg_y_mm"]]) / mpp
+    assert np.hypot(*(cg_px - cg)) < 1.0

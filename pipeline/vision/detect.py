@@ -911,6 +911,11 @@ def _face_refined(fit: ProfileFit, src, c: np.ndarray, e: np.ndarray, body: Body
     return dataclasses.replace(fit, s_tail=sf, scale=abs(s_h - sf) / body.length_px)
 
 
+# relative length below which a body with both ends in view is checked for an
+# end cut off by the edge of the view (LENGTH_TOL of the under-water method)
+SHORT_TOL = 0.02
+
+
 def _finish(ctx: FrameContext, body: BodyModel, best: ProfileFit, tail, head, s, valid, s_t,
             s_h, polarity, C, margin, by_continuity, w, rv, refit=None, ends=None) -> Detection:
     """Visibility, flags and the partly-visible refit shared by both paths."""
@@ -926,6 +931,15 @@ def _finish(ctx: FrameContext, body: BodyModel, best: ProfileFit, tail, head, s,
     tail_seen = col_valid(s_t, inward)
     head_seen = col_valid(s_h, -inward)
     vis = visible_fraction(ctx, tail, head)
+    if best.scale < 1.0 - SHORT_TOL and tail_seen and head_seen:
+        # short, with both ends in view: where the body at its known length
+        # would reach out of view (the nose under the water line, a tail
+        # beyond the border), that end is the edge of the view, not the body's
+        u = (head - tail) / max(float(np.hypot(*(head - tail))), 1e-9)
+        if visible_fraction(ctx, tail, tail + L * u) < 0.999:
+            head_seen = False
+        elif visible_fraction(ctx, head - L * u, head) < 0.999:
+            tail_seen = False
     det = Detection(contrast=float(polarity * C), orientation_margin=float(margin))
     if vis < 0.999 or not (tail_seen and head_seen):
         if not (tail_seen or head_seen):
