@@ -274,15 +274,14 @@ def _template_search(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
         j_lo = max(0, int(np.floor(window[0] - s[0])))
         j_hi = min(ns - 1, int(np.ceil(window[1] - s[0])))
     j0 = np.arange(j_lo, j_hi + 1)
-    score = np.zeros(j0.size)
-    cnt = np.zeros(j0.size)
     sign = -1 if reverse else 1
     M = Gd[i_hi] + Gd[i_lo]          # (nu, ns) edge strength at +-r(u), per column
-    for k in range(u.size):
-        jj = j0 + sign * u[k]
-        inb = (jj >= 0) & (jj < ns)
-        score[inb] += wu[k] * M[k, jj[inb]]
-        cnt[inb] += colv[jj[inb]]
+    # all stations at once: column of template point k for station j0
+    J = j0[None, :] + sign * u[:, None]
+    inb = (J >= 0) & (J < ns)
+    Jc = np.clip(J, 0, ns - 1)
+    score = (wu[:, None] * np.take_along_axis(M, Jc, axis=1) * inb).sum(axis=0)
+    cnt = (colv[Jc] * inb).sum(axis=0)
     return s[0] + j0, score, cnt
 
 
@@ -313,13 +312,14 @@ def _end_offsets(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
         i_hi = np.clip(np.rint(rr - tg0 - 0.5).astype(int), 0, nrow - 1)
         i_lo = np.clip(np.rint(-rr - tg0 - 0.5).astype(int), 0, nrow - 1)
         offs = np.arange(-reach, reach + 1.0)
-        sc = np.full(offs.size, -np.inf)
-        for k, d in enumerate(offs):
-            j = np.rint(s_t + d + scale * uu - s[0]).astype(int)
-            inb = (j >= 0) & (j < ns)
-            if inb.mean() < 0.9 or colv[j[inb]].mean() < 0.9:
-                continue
-            sc[k] = Gd[i_hi[inb], j[inb]].sum() + Gd[i_lo[inb], j[inb]].sum()
+        # every shift at once: (shift, template point) column indices
+        j = np.rint(s_t + offs[:, None] + scale * uu[None, :] - s[0]).astype(int)
+        inb = (j >= 0) & (j < ns)
+        jc = np.clip(j, 0, ns - 1)
+        n_in = inb.sum(axis=1)
+        cv_in = (colv[jc] * inb).sum(axis=1) / np.maximum(n_in, 1)
+        sums = ((Gd[i_hi[None, :], jc] + Gd[i_lo[None, :], jc]) * inb).sum(axis=1)
+        sc = np.where((n_in / uu.size >= 0.9) & (cv_in >= 0.9), sums, -np.inf)
         k = int(np.argmax(sc))
         if not np.isfinite(sc[k]):
             out.append(None)
@@ -599,8 +599,7 @@ class UnderwaterTracker:
         t_half = 1.6 * R + 10
         scale = 1.0
         # pass 2: sub-pixel edges on a lightly smoothed frame, axis and width
-        src = cv2.GaussianBlur(gray, (0, 0), 1.0).astype(np.float32)
-        src[~np.isfinite(med)] = np.nan
+        src = self._smoothed(gray, med)
         # the median filter of pass 1 cuts off the thin nose tip: each shaped
         # end is first re-placed on the edges of the unfiltered frame
         S, s, t = sample_strip(src, (0, 0), c, e, (s_t - 2 * R - 20, s_t + L + 2 * R + 20), t_half)
@@ -676,6 +675,18 @@ class UnderwaterTracker:
             setattr(fit, name, float((on_any & cols).sum() / cols.sum()) if cols.sum() >= 4
                     else float("nan"))
         return c, s_t, scale, e, fit, s, colv
+
+    def _smoothed(self, gray, med):
+        """The lightly smoothed frame of pass 2, NaN where ``med`` is; once per frame."""
+        import cv2
+
+        cached = getattr(self, "_smooth", None)
+        if cached is not None and cached[0] is gray and cached[1] is med:
+            return cached[2]
+        src = cv2.GaussianBlur(gray, (0, 0), 1.0).astype(np.float32)
+        src[~np.isfinite(med)] = np.nan
+        self._smooth = (gray, med, src)   # holds the arrays: their identity stays theirs
+        return src
 
     def _iterate(self, src, c, e, s_t, scale, n_iter, fix):
         """Sub-pixel passes of :meth:`_refine` from tail station ``s_t`` and ``scale``.
