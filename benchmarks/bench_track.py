@@ -6,7 +6,9 @@ folder. Both rates are measured on the same file, interleaved, REPEATS times
 each: bare decoding is a loop of ``cv2.VideoCapture.read()``; tracking is
 ``track_video(..., every=1)``. The ratio uses the best time of each (the
 machine may be shared; the best time is the least disturbed one).
-Target: tracking rate >= 0.5 x the bare decode rate.
+Target: tracking rate >= 0.5 x the bare decode rate. The same file is then
+tracked once by the under-water method (edges only, both orientations per
+frame), whose rate is reported against the same target.
 """
 
 from __future__ import annotations
@@ -137,10 +139,21 @@ def _measure(path: Path) -> dict:
     route = df.attrs.get("grey_route", "?")
     print("   tracking time split [s]: " + ", ".join(f"{k} {v:.2f}" for k, v in tm.items())
           + f" (grey frames from: {route})")
+    # the same file through the under-water method (a camera named
+    # "underwater", no surface in view), once: its speed only. It orients a
+    # track by its motion, nose first, which this back-and-forth path does
+    # not follow, so its ends are no accuracy figure here
+    uw = Camera("underwater", path, 1000.0, 5, MPP, (0.0, float(SIZE)), 1, 1e5, 0.0)
+    t0 = time.perf_counter()
+    df_uw = track_video(path, uw, veh, every=1, quiet=True)
+    uw_rate = len(df_uw) / (time.perf_counter() - t0)
+    print(f"   under-water method: {uw_rate:.0f} frames/s, ratio {uw_rate / dec_rate:.2f} "
+          f"(target >= 0.5) {'PASS' if uw_rate / dec_rate >= 0.5 else 'FAIL'}")
     return {"decode_fps": dec_rate, "track_fps": trk_rate, "ratio": ratio,
             "ok_fraction": float(df["ok"].mean()), "target_ratio": 0.5,
             "head_rms_px": head_rms, "tail_rms_px": tail_rms,
-            "timing_s": tm, "grey_route": route}
+            "timing_s": tm, "grey_route": route,
+            "underwater_fps": uw_rate, "underwater_ratio": uw_rate / dec_rate}
 
 
 if __name__ == "__main__":
