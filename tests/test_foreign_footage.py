@@ -65,7 +65,7 @@ def _coverage(pts):
 
 
 def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles: int = 0,
-                 noise: float = 2.0, entry: bool = False):
+                 noise: float = 2.0, entry: bool = False, highlight: float = 0.0):
     import cv2
 
     rng = np.random.default_rng(seed)
@@ -124,7 +124,10 @@ def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles:
                     cv2.circle(img, (int(p[0]), int(p[1])), int(rng.uniform(2, 5)),
                                (250, 250, 250), -1, cv2.LINE_AA)
         q = np.clip(((uu - c[0]) * -e[1] + (vv - c[1]) * e[0]) / (100.0 / mpp), -1, 1)[..., None]
-        img = img * (1 - a) + body * (1 + 0.25 * q) * a
+        # shading across the body, and a specular highlight: a narrow bright
+        # stripe along it, half way to its brighter edge
+        lum = body * (1 + 0.25 * q) + highlight * np.exp(-((q - 0.5) / 0.12) ** 2)
+        img = img * (1 - a) + lum * a
         if camera == "underwater":   # the surface mirrors the scene below it
             top = int(wl_v)
             img[:top] = 0.6 * img[2 * top - 1:top - 1:-1]
@@ -182,9 +185,9 @@ def _text(col: pd.Series) -> np.ndarray:
 
 
 def _metrics(folder: Path, camera: str, bubbles: int = 0, noise: float = 2.0,
-             entry: bool = False) -> dict:
+             entry: bool = False, highlight: float = 0.0) -> dict:
     _, truth, mpp, wl_v = _write_scene(folder, camera, bubbles=bubbles, noise=noise,
-                                       entry=entry)
+                                       entry=entry, highlight=highlight)
     df = _track(folder, camera)
     assert len(df) == len(truth)
     eh, et, swap, es = _errors(df, truth)
@@ -270,3 +273,13 @@ def test_foreign_footage_under_water_with_bubbles_meets_the_targets(tmp_path, bu
     assert m["ok_frac"] >= 0.98, m
     assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m
     assert m["head_rms_ok"] < 1.0 and m["tail_rms_ok"] < 1.0 and m["slope_rms_ok"] < 0.3, m
+
+
+def test_foreign_footage_under_water_with_a_specular_highlight(tmp_path):
+    # a stripe 120 grey levels brighter than the body along it, next to a
+    # faint edge on the body's dark side: the strongest ridge pairs 2 R apart
+    # were highlight and water (1 of 40 frames ok); a pair needs both edges
+    m = _metrics(tmp_path, "underwater", highlight=120.0)
+    assert m["swaps"] == 0, m
+    assert m["ok_frac"] >= 0.98, m
+    assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m

@@ -65,6 +65,7 @@ SUPPORT_PX = 1.0          # px, an edge within this of the fitted silhouette sup
 MIN_END_SUPPORT = 0.5     # the same for the columns of one shaped end (ogive, stern cone)
 MIN_SUPPORT = 0.6         # share of supporting columns for a measurement to count
 RANSAC_TRIES = 60
+PAIR_APART = 0.25         # radii: two axis lines this far apart somewhere are two answers
 REFINE_ITER = 8           # sub-pixel passes (edge search window follows the fit)
 EDGE_WIN = 2.5            # px, edge search window about the fitted silhouette
 PLAUSIBLE = 0.06          # both ends within this fraction of L of the prediction
@@ -187,15 +188,22 @@ def _ridge(S: np.ndarray):
     return G, np.maximum(Gr, 0.0)
 
 
-def _pair_axis(Gr: np.ndarray, tg0: float, s: np.ndarray, colv: np.ndarray, R: float,
-               reach: int = 16):
-    """Axis correction ``t = a + b s`` from edge pairs exactly ``2 R`` apart.
+def _pair_axes(Gr: np.ndarray, tg0: float, s: np.ndarray, colv: np.ndarray, R: float,
+               reach: int = 16) -> list:
+    """Axis corrections ``t = a + b s`` from edge pairs exactly ``2 R`` apart.
 
     Per strip column the offset ``d`` (integer steps within ``reach`` px,
-    parabola refined) maximising the ridge strength at ``d - R`` plus
+    parabola refined) with the strongest pair of ridges at ``d - R`` and
     ``d + R`` is the centre of the cylinder there; a robust line through the
-    offsets of the strongest columns corrects position and angle. Returns
-    None when too few columns carry a pair.
+    offsets of the strongest columns corrects position and angle. The pair
+    is scored two ways: by the sum of its two ridge strengths (an edge
+    hidden by bubbles leaves the other one counting) and by the weaker of
+    the two (a pair needs both edges: a bright highlight along the body
+    next to the water otherwise beats the faint true pair). Returns the
+    sum's line, and the other one too where they lie more than
+    ``PAIR_APART`` radii apart on the columns that carried the sum's line
+    (the caller measures on both and keeps the better fit); an empty list
+    when too few columns carry a pair.
     """
     from scipy.ndimage import maximum_filter1d
 
@@ -204,7 +212,29 @@ def _pair_axis(Gr: np.ndarray, tg0: float, s: np.ndarray, colv: np.ndarray, R: f
     d = np.arange(-reach, reach + 1)
     i_hi = np.clip(np.rint(d + R - tg0 - 0.5).astype(int), 0, nrow - 1)
     i_lo = np.clip(np.rint(d - R - tg0 - 0.5).astype(int), 0, nrow - 1)
-    P = Gd[i_hi] + Gd[i_lo]                       # (nd, ns)
+    hi, lo = Gd[i_hi], Gd[i_lo]                  # (nd, ns)
+    res_sum = _pair_line(hi + lo, d, s, colv)
+    if res_sum is None:
+        return []
+    ab_sum, sel = res_sum
+    res_min = _pair_line(np.minimum(hi, lo), d, s, colv)
+    if res_min is None:
+        return [ab_sum]
+    ab_min = res_min[0]
+    # on the columns whose pairs carried the sum's line (the body's, mostly)
+    # lines within a quarter radius agree, and the sum's stands
+    apart = np.abs((ab_sum[0] - ab_min[0]) + (ab_sum[1] - ab_min[1]) * s[sel])
+    if apart.max() < PAIR_APART * R:
+        return [ab_sum]
+    return [ab_sum, ab_min]
+
+
+def _pair_line(P: np.ndarray, d: np.ndarray, s: np.ndarray, colv: np.ndarray):
+    """The line ``t = a + b s`` through the best pair offsets of score ``P`` (nd, ns).
+
+    Returns ((a, b), the columns whose pairs were used), or None.
+    """
+    ns = P.shape[1]
     k = np.argmax(P, axis=0)
     cols = np.arange(ns)
     best = P[k, cols]
@@ -244,7 +274,7 @@ def _pair_axis(Gr: np.ndarray, tg0: float, s: np.ndarray, colv: np.ndarray, R: f
         if inl.sum() < 10:
             return None
         a, b = _line_fit(s[inl], dd[inl], strength[inl])
-    return a, b
+    return (a, b), sel
 
 
 def _template_search(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
@@ -469,16 +499,29 @@ class UnderwaterTracker:
             return Detection(reason="not_found")
         _, Gr = _ridge(S)
         tg0 = t[0] + 0.5
-        ab = _pair_axis(Gr, tg0, s, colv, R)
-        if ab is not None:
+        lines = _pair_axes(Gr, tg0, s, colv, R)
+        if not lines:
+            return self._measure_on(med, gray, c, e, S, s, t, colv, Gr, head_prior, window)
+        dets = []
+        for ab in lines:
             # re-sample on the corrected axis
             n = np.array([-e[1], e[0]])
-            c = c + ab[0] * n
+            c2 = c + ab[0] * n
             ang = np.arctan(ab[1])
-            e = np.cos(ang) * e + np.sin(ang) * n
-            S, s, t = sample_strip(med, (0, 0), c, e, (-s_half, s_half), t_half)
+            e2 = np.cos(ang) * e + np.sin(ang) * n
+            S, s, t = sample_strip(med, (0, 0), c2, e2, (-s_half, s_half), t_half)
             colv = np.isfinite(S).all(axis=0).astype(float)
             _, Gr = _ridge(S)
+            dets.append(self._measure_on(med, gray, c2, e2, S, s, t, colv, Gr, head_prior,
+                                         window))
+        # two axis lines (module doc, step 3): the measurement that fits better
+        return max(dets, key=_quality)
+
+    def _measure_on(self, med, gray, c, e, S, s, t, colv, Gr, head_prior, window) -> Detection:
+        """Steps 4-5 of the module doc on the strip ``S`` sampled along axis (c, e)."""
+        body = self.ctx.body
+        L = body.length_px
+        tg0 = t[0] + 0.5
         res = {}
         for rv in (False, True):
             win = None
@@ -773,6 +816,13 @@ class UnderwaterTracker:
         x = inward * (s - s0)
         near = (x >= -END_MARGIN) & (x <= 3.0)
         return bool(near.any() and colv[near].all()) and s[0] <= s0 <= s[-1]
+
+
+def _quality(det: Detection) -> tuple:
+    """Order of two measurements of one frame: ok, then measured, CG, support, fit."""
+    sup = det.support if np.isfinite(det.support) else -1.0
+    rms = det.fit_rms if np.isfinite(det.fit_rms) else np.inf
+    return (det.ok, det.head_px is not None, det.cg_from != "", sup, -rms)
 
 
 def _swap(det: Detection) -> Detection:
