@@ -31,8 +31,11 @@ Library API
     (:mod:`pipeline.vision.underwater`).
     ``df.attrs``: ``frames_decoded``, ``frames_in_header``, ``fps_file``,
     ``every``, ``medium``, ``warnings`` (fps disagreement, truncation).
-``track_frames(frames, background, camera, vehicle)``
-    The same on ``(frame_index, grey image)`` pairs already in memory.
+``track_frames(frames, background, camera, vehicle, parallel=True)``
+    The same on ``(frame_index, grey image)`` pairs already in memory. On
+    shore a sequence of 200 frames or more is measured in two pieces, the
+    second in a forked worker where the platform allows (the rows are the
+    same either way); ``parallel=False`` measures one by one in one piece.
 ``draw_detection(frame, head_px, tail_px, ok, cg_fraction, label)`` and
 ``draw_track_row(frame, row, cg_fraction)``
     Draw axis, head (red), tail (blue) and CG (yellow) on a frame (BGR copy);
