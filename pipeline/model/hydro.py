@@ -65,16 +65,22 @@ Q_R2_0, Q_R2_1, Q_R2_2, Q_R1_0, Q_R1_1, Q_R1_2, Q_R1_3 = range(7)
 _POWERS = ((2, 0), (2, 1), (2, 2), (1, 0), (1, 1), (1, 2), (1, 3))
 
 
+def _horner(c: np.ndarray, t: np.ndarray, n: int, out: np.ndarray | None = None) -> np.ndarray:
+    """Cubics in ``t`` (N,) with coefficient blocks ``c[0:n] .. c[3n:4n]`` (4n, N),
+    lowest power first: Horner's scheme, in place (into ``out`` when given)."""
+    f = np.multiply(c[3 * n:4 * n], t, out=out)
+    f += c[2 * n:3 * n]
+    f *= t
+    f += c[n:2 * n]
+    f *= t
+    f += c[0:n]
+    return f
+
+
 def _cubic_rows(c: np.ndarray, t: np.ndarray) -> np.ndarray:
     """The 7 cumulative integrals from their per-panel cubic coefficients c (28, N)
-    at offsets t (N,) into the panels: Horner's scheme, in place."""
-    f = c[21:28] * t
-    f += c[14:21]
-    f *= t
-    f += c[7:14]
-    f *= t
-    f += c[0:7]
-    return f
+    at offsets t (N,) into the panels."""
+    return _horner(c, t, 7)
 
 
 def _r2_rows(c: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -189,13 +195,7 @@ class ImmersionTables:
         if r1_only:                                       # rows Q_R1_0..Q_R1_3 only
             c = np.take(self._coef_rows_r1, i, axis=1)    # (16, N)
             f = np.empty((7, x.size))
-            g = f[Q_R1_0:]
-            np.multiply(c[12:16], t, out=g)               # Horner, in place
-            g += c[8:12]
-            g *= t
-            g += c[4:8]
-            g *= t
-            g += c[0:4]
+            _horner(c, t, 4, out=f[Q_R1_0:])
             return f
         c = np.take(self._coef_rows, i, axis=1)           # (28, N), contiguous rows
         f = _cubic_rows(c, t)
