@@ -102,6 +102,11 @@ def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles:
         elif camera == "onshore":
             ang = np.radians(20 + 100 * t)            # 20 -> 36 deg over the clip
             c = np.array([120 + 2000 * t, 150 + 800 * t])
+        elif entry:
+            # in through the surface: the nose first, the whole body under
+            # water from frame 30 on
+            ang = np.radians(40 + 75 * t)
+            c = np.array([130 + 1060 * t, 40 + 1060 * t])
         else:
             ang = np.radians(40 + 75 * t)             # 40 -> 52 deg
             c = np.array([200 + 1060 * t, 170 + 1060 * t])
@@ -281,5 +286,15 @@ def test_foreign_footage_under_water_with_a_specular_highlight(tmp_path):
     # were highlight and water (1 of 40 frames ok); a pair needs both edges
     m = _metrics(tmp_path, "underwater", highlight=120.0)
     assert m["swaps"] == 0, m
+    assert m["ok_frac"] >= 0.98, m
+    assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m
+
+
+def test_foreign_footage_under_water_entry_through_the_surface(tmp_path):
+    # the body comes in through the mirror, nose first, ten bubbles at the
+    # stern: the frame whose outline is 1.2 px under the surface (frame 30)
+    # counts as fully visible and was flagged partly_visible (9 of 10 ok)
+    m = _metrics(tmp_path, "underwater", bubbles=10, entry=True)
+    assert m["full"] >= 8 and m["swaps"] == 0, m
     assert m["ok_frac"] >= 0.98, m
     assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m

@@ -69,6 +69,7 @@ PAIR_APART = 0.25         # radii: two axis lines this far apart somewhere are t
 REFINE_ITER = 8           # sub-pixel passes (edge search window follows the fit)
 EDGE_WIN = 2.5            # px, edge search window about the fitted silhouette
 PLAUSIBLE = 0.06          # both ends within this fraction of L of the prediction
+END_VIEW_MARGIN = 0.5     # px beyond the expected silhouette in view for an end to count as seen
 VIEW_MARGIN = 2.0         # px beyond the expected silhouette that must be in view for a column
 TAIL_SLACK_PX = 1.5       # px: no stern face and the length off by more (up to LENGTH_TOL):
 #                           the tail from the nose and the known length
@@ -514,7 +515,8 @@ class UnderwaterTracker:
             _, Gr = _ridge(S)
             dets.append(self._measure_on(med, gray, c2, e2, S, s, t, colv, Gr, head_prior,
                                          window))
-        # two axis lines (module doc, step 3): the measurement that fits better
+        # two axis lines (module doc, step 3): the better measurement, the
+        # first on a tie (max keeps the first of equal keys)
         return max(dets, key=_quality)
 
     def _measure_on(self, med, gray, c, e, S, s, t, colv, Gr, head_prior, window) -> Detection:
@@ -679,7 +681,7 @@ class UnderwaterTracker:
         # its steepest change along the axis places the tail directly
         sf = _face_station(src, c, e, s_t, body.r_tail_px * scale)
         s_h = s_t + scale * L
-        head_seen = self._seen(s, colv, s_h, -1.0)
+        head_seen = self._seen(s, st["colv_end"], s_h, -1.0)
         if sf is not None and head_seen \
                 and abs(sf - (s_h - L)) > abs(s_t - (s_h - L)) + FACE_SLACK_PX:
             # a steepest change further from the known length behind the
@@ -717,7 +719,7 @@ class UnderwaterTracker:
             cols = ends_c & part
             setattr(fit, name, float((on_any & cols).sum() / cols.sum()) if cols.sum() >= 4
                     else float("nan"))
-        return c, s_t, scale, e, fit, s, colv
+        return c, s_t, scale, e, fit, s, st["colv_end"]   # ends judged in view by colv_end
 
     def _smoothed(self, gray, med):
         """The lightly smoothed frame of pass 2, NaN where ``med`` is; once per frame."""
@@ -752,6 +754,10 @@ class UnderwaterTracker:
             fin = np.isfinite(S)
             need = np.abs(t)[:, None] <= r_exp[None, :] + VIEW_MARGIN
             colv = (fin | ~need).all(axis=0) & fin[np.argmin(np.abs(t))]
+            # an end counts as in view with less room around it than a column
+            # needs for its edges (a body just under the surface)
+            need_end = np.abs(t)[:, None] <= r_exp[None, :] + END_VIEW_MARGIN
+            colv_end = (fin | ~need_end).all(axis=0) & fin[np.argmin(np.abs(t))]
             (lo, glo, plo), (hi, ghi, phi) = _edges_sub(S, t, r_exp, EDGE_WIN)
             cyl = colv & (r_exp > 0.9 * R)
             if cyl.sum() < 5:
@@ -788,8 +794,8 @@ class UnderwaterTracker:
             # only columns with an edge: a column beyond the fitted end that
             # is still body would be held at zero width and pin the end
             wv = np.concatenate([ok_lo & (r_exp > 2.0), ok_hi & (r_exp > 2.0)])
-            tail_seen = self._seen(s, colv, s_t, +1.0)
-            head_seen = self._seen(s, colv, s_t + scale * L, -1.0)
+            tail_seen = self._seen(s, colv_end, s_t, +1.0)
+            head_seen = self._seen(s, colv_end, s_t + scale * L, -1.0)
             full = tail_seen and head_seen
             if (fix or not full) and scale != 1.0:
                 # one end out of view: the length is the known one (the
@@ -809,7 +815,8 @@ class UnderwaterTracker:
         if fit is None:
             return None
         return dict(c=c, e=e, s_t=s_t, scale=scale, fit=fit, full=full, s=s, colv=colv,
-                    lo=lo, hi=hi, ok_lo=ok_lo, ok_hi=ok_hi, strong=strong, ax_t=ax_t)
+                    colv_end=colv_end, lo=lo, hi=hi, ok_lo=ok_lo, ok_hi=ok_hi,
+                    strong=strong, ax_t=ax_t)
 
     @staticmethod
     def _seen(s, colv, s0, inward) -> bool:
@@ -819,10 +826,12 @@ class UnderwaterTracker:
 
 
 def _quality(det: Detection) -> tuple:
-    """Order of two measurements of one frame: ok, then measured, CG, support, fit."""
-    sup = det.support if np.isfinite(det.support) else -1.0
-    rms = det.fit_rms if np.isfinite(det.fit_rms) else np.inf
-    return (det.ok, det.head_px is not None, det.cg_from != "", sup, -rms)
+    """Order of two measurements of one frame: ok, then measured, then with a CG.
+
+    Ties keep the first (the sum-scored axis): where both lines give an ok
+    measurement the sum's was the more accurate one in the bubble scenes.
+    """
+    return (det.ok, det.head_px is not None, det.cg_from != "")
 
 
 def _swap(det: Detection) -> Detection:
