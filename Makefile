@@ -22,8 +22,9 @@ setup: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# Only the videos: the run's log, truth and run.toml are inputs kept in git.
 $(SHIPPED_VIDEOS) &: | $(STAMP)
-	$(WE) synth $(SHIPPED) --scenario paper --seed 0 --quiet
+	$(WE) synth $(SHIPPED) --scenario paper --seed 0 --videos-only --quiet
 
 validate: $(STAMP) $(if $(filter $(SHIPPED) $(SHIPPED)/,$(RUN)),$(SHIPPED_VIDEOS))
 	$(WE) validate $(RUN)

@@ -23,7 +23,10 @@ import pytest
 from pipeline.config import load_run
 from pipeline.synth import (SCENARIOS, entry_state_json, make_scenario, render_frame, truth_row,
                             truth_rows, write_run)
+from pipeline.ioutil import write_csv
 from pipeline.synth.accel import ENTRY_LOG_TIME_NS, accel_signal, write_accel
+from pipeline.synth.runfolder import TRUTH_COLUMNS
+from pipeline.synth.scenarios import fit_paper_table, paper_fit
 
 TABLE1 = Path(__file__).resolve().parents[1] / "data/raw/paper-30deg-0.7MPa/reference/table1.csv"
 SMALL = dict(scale=0.25, onshore_s=0.04, underwater_s=0.03)
@@ -349,13 +352,16 @@ def test_paper_run_keeps_published_reference(tmp_path):
     assert -on.t0_s * on.fps / on.sample_every >= 5
 
 
-def test_shipped_run_truth_matches_generator():
-    # the committed truth files are what `waterentry synth --scenario paper --seed 0` writes
+def test_shipped_run_truth_matches_generator(tmp_path):
+    # the committed truth files are, byte for byte, what `waterentry synth
+    # --scenario paper --seed 0` writes: the under-water path comes from the
+    # stored Table 1 fit, not from a refit whose last digits follow the LAPACK
     run = TABLE1.parents[1]
     sc = make_scenario("paper", 0)
-    df = pd.read_csv(run / "truth/underwater.csv")
-    ref = pd.DataFrame(truth_rows(sc, "underwater"))
-    assert np.allclose(df.to_numpy(float), ref[df.columns].to_numpy(float), rtol=1e-8, atol=1e-6)
+    for cname in ("onshore", "underwater"):
+        df = pd.DataFrame(truth_rows(sc, cname), columns=TRUTH_COLUMNS)
+        write_csv(tmp_path / f"{cname}.csv", df)
+        assert (tmp_path / f"{cname}.csv").read_bytes() == (run / f"truth/{cname}.csv").read_bytes()
     es = json.loads((run / "truth/entry_state.json").read_text())
     assert es == json.loads(json.dumps(entry_state_json(sc)))
     cfg = load_run(run)
@@ -464,3 +470,57 @@ def test_silhouette_in_view_is_stricter_than_the_axis():
     r_face = float(sc.shape.radius(np.array([0.0]))[0])
     y_tail = float(s["y"][0]) + sc.cg_from_tail_m * math.sin(th)
     assert y_tail < 0.0 and y_tail + r_face * abs(math.cos(th)) > 0.0
+
+
+def test_stored_paper_fit_is_the_table1_fit():
+    # paper_path.json holds the result of fit_paper_table(); a refit agrees to
+    # the conditioning of the penalised KKT solve (smoothing weights 1e-9:
+    # relative differences of ~1e-11 between LAPACK builds were seen), far
+    # below anything a camera resolves (1e-6 mm, 1e-9 deg)
+    stored, fresh = paper_fit(), fit_paper_table()
+    t = np.linspace(0.0, 0.2, 201)
+    a, b = stored.truth.state(t), fresh.truth.state(t)
+    assert np.max(np.abs(a["x"] - b["x"])) < 1e-9
+    assert np.max(np.abs(a["y"] - b["y"])) < 1e-9
+    assert np.max(np.abs(np.degrees(a["theta"] - b["theta"]))) < 1e-9
+    assert abs(stored.x_offset_mm - fresh.x_offset_mm) < 1e-6
+    assert abs(stored.y_offset_mm - fresh.y_offset_mm) < 1e-6
+    assert abs(stored.slope_rms_deg - fresh.slope_rms_deg) < 1e-9
+
+
+def test_videos_only_renders_the_videos_and_nothing_else(tmp_path):
+    run = tmp_path / "run"
+    cli = [sys.executable, "-m", "pipeline", "synth", str(run), "--scenario", "steep",
+           "--seed", "3", "--small", "--quiet"]
+    subprocess.run(cli, check=True, capture_output=True)
+    before = {p.relative_to(run): (p.read_bytes(), p.stat().st_mtime_ns)
+              for p in run.rglob("*") if p.is_file()}
+    for name in ("onshore.mp4", "underwater.mp4"):
+        (run / name).unlink()
+    r = subprocess.run(cli + ["--videos-only"], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stderr == ""
+    after = {p.relative_to(run): (p.read_bytes(), p.stat().st_mtime_ns)
+             for p in run.rglob("*") if p.is_file()}
+    assert after.keys() == before.keys()
+    for rel, (data, mtime) in before.items():
+        assert after[rel][0] == data, rel
+        if rel.suffix != ".mp4":
+            assert after[rel][1] == mtime, f"{rel} was rewritten"
+    # a recorded hash that does not match is said, in one line per video
+    prov = run / "truth/provenance.json"
+    d = json.loads(prov.read_text())
+    d["sha256"]["underwater.mp4"] = "0" * 64
+    prov.write_text(json.dumps(d))
+    r = subprocess.run(cli + ["--videos-only"], capture_output=True, text=True)
+    assert r.returncode == 0
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "underwater.mp4" in lines[0] and "differ" in lines[0]
+
+
+def test_videos_only_needs_a_run_folder(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "pipeline", "synth", str(tmp_path / "none"),
+                        "--videos-only", "--quiet"], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "run.toml" in r.stderr
+    assert not (tmp_path / "none").exists()

@@ -30,6 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seconds of flight before entry in the on-shore video")
     parser.add_argument("--underwater-s", type=float, default=None,
                         help="seconds after entry in the under-water video")
+    parser.add_argument("--videos-only", action="store_true",
+                        help="render only the two videos into an existing run folder "
+                             "written by this command, leaving its log, truth and "
+                             "run.toml as they are (the shipped run's videos)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -38,7 +42,7 @@ def run(args) -> int:
     import time
 
     from pipeline.errors import InputError
-    from pipeline.synth.runfolder import write_run
+    from pipeline.synth.runfolder import write_run, write_videos
     from pipeline.synth.names import SCENARIOS
     from pipeline.synth.scenarios import make_scenario
 
@@ -65,6 +69,13 @@ def run(args) -> int:
                            underwater_s=uw_s)
     except ValueError as exc:
         raise InputError(f"--scenario {args.scenario}: {exc}") from None
+    if args.videos_only:
+        for line in write_videos(args.out_dir, sc, quiet=args.quiet):
+            print(f"waterentry synth: warning: {line}", file=sys.stderr)
+        if not args.quiet:
+            print(f"waterentry synth: wrote the videos of {args.out_dir} in "
+                  f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        return 0
     files = write_run(args.out_dir, sc, accel_format=args.accel_format, quiet=args.quiet)
     total = sum(files.values())
     if not args.quiet:

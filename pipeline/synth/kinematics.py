@@ -174,6 +174,31 @@ class TableFit:
     slope_rms_deg: float
     cg_rms_mm: float
 
+    def to_dict(self) -> dict:
+        """The fit as plain numbers (floats round-trip exactly through JSON)."""
+        tr = self.truth
+        return {
+            "spline_degree": int(tr.spline_x.k),
+            "knots_s": [float(v) for v in tr.spline_x.t],
+            "x_m": [float(v) for v in tr.spline_x.c],
+            "y_m": [float(v) for v in tr.spline_y.c],
+            "theta_rad": [float(v) for v in tr.spline_th.c],
+            "x_offset_mm": float(self.x_offset_mm), "y_offset_mm": float(self.y_offset_mm),
+            "slope_rms_deg": float(self.slope_rms_deg), "cg_rms_mm": float(self.cg_rms_mm),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict, entry: EntryState, length_m: float, cg_from_tail_m: float,
+                  g_ms2: float) -> "TableFit":
+        """The fit written by :meth:`to_dict`, bit for bit."""
+        k = int(d["spline_degree"])
+        t = np.asarray(d["knots_s"], float)
+        spl = [BSpline(t, np.asarray(d[key], float), k, extrapolate=True)
+               for key in ("x_m", "y_m", "theta_rad")]
+        truth = Truth(entry, length_m, cg_from_tail_m, g_ms2, *spl)
+        return cls(truth, float(d["x_offset_mm"]), float(d["y_offset_mm"]),
+                   float(d["slope_rms_deg"]), float(d["cg_rms_mm"]))
+
 
 def fit_table_path(entry: EntryState, length_m: float, cg_from_tail_m: float, g_ms2: float,
                    t_s: np.ndarray, slope_deg: np.ndarray, x_mm: np.ndarray, y_mm: np.ndarray,

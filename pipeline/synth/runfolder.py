@@ -196,13 +196,70 @@ def reference_table(sc: Scenario) -> "object":
                          "x_mm": [r["cg_x_mm"] for r in rows], "y_mm": [r["cg_y_mm"] for r in rows]})
 
 
+def _write_videos(sc: Scenario, folder: Path, quiet: bool) -> None:
+    """Render both videos of ``sc`` into ``folder`` (onshore.mp4, underwater.mp4)."""
+    from pipeline.progress import Progress
+
+    total = sc.cameras["onshore"].n_frames + sc.cameras["underwater"].n_frames
+    with Progress(total, f"synth {sc.name}", enabled=not quiet) as prog:
+        # The two videos are independent (every frame renders on its own, in
+        # any order): the under-water one renders in a second process while
+        # this one renders the on-shore video. Same bytes as one after the other.
+        ctx = multiprocessing.get_context("fork") if hasattr(os, "fork") else None
+        with concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+            job = pool.submit(write_video, sc, "underwater", folder / "underwater.mp4")
+            write_video(sc, "onshore", folder / "onshore.mp4", prog)
+            job.result()
+            prog.update(sc.cameras["underwater"].n_frames)
+
+
+def write_videos(run_dir, sc: Scenario, quiet: bool = True) -> list[str]:
+    """Render only the two videos of ``sc`` into the existing run folder ``run_dir``.
+
+    Nothing else in the folder is touched: its run.toml, log and truth stay
+    as committed. Each video is checked against the SHA-256 that the folder's
+    ``truth/provenance.json`` recorded when the run was written; returns one
+    line per video that differs (empty when both are the recorded bytes)."""
+    import json
+
+    from pipeline.ioutil import sha256_file
+
+    run_dir = Path(run_dir)
+    if not (run_dir / "run.toml").is_file():
+        raise InputError(f"{run_dir}: not a run folder (no run.toml); write one with "
+                         "waterentry synth without --videos-only")
+    prov_path = run_dir / "truth" / "provenance.json"
+    try:
+        recorded = json.loads(prov_path.read_text()).get("sha256", {}) if prov_path.is_file() else {}
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{prov_path}: cannot read the recorded hashes ({exc})") from None
+    try:
+        tmp_root = Path(tempfile.mkdtemp(prefix=".synth-", dir=run_dir))
+    except OSError as exc:
+        raise InputError(f"{run_dir}: cannot write the videos ({exc.strerror or exc})") from None
+    notes = []
+    try:
+        _write_videos(sc, tmp_root, quiet)
+        for name in ("onshore.mp4", "underwater.mp4"):
+            digest = sha256_file(tmp_root / name)
+            if name in recorded and recorded[name] != digest:
+                notes.append(f"{run_dir / name}: rendered bytes differ from the SHA-256 in "
+                             f"{prov_path} (another encoder build?)")
+            os.replace(tmp_root / name, run_dir / name)
+            with contextlib.suppress(OSError):
+                os.chmod(run_dir / name, 0o644)
+    except OSError as exc:
+        raise InputError(f"{run_dir}: cannot write the videos ({exc.strerror or exc})") from None
+    finally:
+        shutil.rmtree(tmp_root, ignore_errors=True)
+    return notes
+
+
 def write_run(out_dir, sc: Scenario, accel_format: str = "json", quiet: bool = True) -> dict:
     """Write the complete run folder of scenario ``sc`` into ``out_dir``.
 
     Returns a summary: files written (relative path -> bytes)."""
     import pandas as pd
-
-    from pipeline.progress import Progress
 
     out_dir = Path(out_dir)
     created = not out_dir.exists()
@@ -213,17 +270,7 @@ def write_run(out_dir, sc: Scenario, accel_format: str = "json", quiet: bool = T
         raise InputError(f"{out_dir}: cannot write the run folder ({exc.strerror or exc})") from None
     written: dict[str, int] = {}
     try:
-        total = sc.cameras["onshore"].n_frames + sc.cameras["underwater"].n_frames
-        with Progress(total, f"synth {sc.name}", enabled=not quiet) as prog:
-            # The two videos are independent (every frame renders on its own, in
-            # any order): the under-water one renders in a second process while
-            # this one renders the on-shore video. Same bytes as one after the other.
-            ctx = multiprocessing.get_context("fork") if hasattr(os, "fork") else None
-            with concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
-                job = pool.submit(write_video, sc, "underwater", tmp_root / "underwater.mp4")
-                write_video(sc, "onshore", tmp_root / "onshore.mp4", prog)
-                job.result()
-                prog.update(sc.cameras["underwater"].n_frames)
+        _write_videos(sc, tmp_root, quiet)
         sig = write_accel(sc, tmp_root / "accel.mcap", accel_format)
         peaks = true_peaks(sc, sig)
         for cname in ("onshore", "underwater"):

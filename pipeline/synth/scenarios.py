@@ -15,6 +15,7 @@ A camera sees the global frame (X along the travel, Y up, surface Y = 0) as
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,7 +24,7 @@ import numpy as np
 
 from pipeline.model.geometry import Shape
 from pipeline.synth.names import SCENARIOS
-from pipeline.synth.kinematics import (EntryState, Truth, decelerating_path,
+from pipeline.synth.kinematics import (EntryState, TableFit, Truth, decelerating_path,
                                        fit_table_path)
 
 SHIPPED_RUN = Path(__file__).resolve().parents[2] / "data" / "raw" / "paper-30deg-0.7MPa"
@@ -31,6 +32,9 @@ TABLE1_CSV = SHIPPED_RUN / "reference" / "table1.csv"
 
 PAPER_ENTRY = EntryState(vx_ms=21.7, vy_ms=19.48, omega_degs=25.43, theta_deg=59.93)
 PAPER_ALPHA_DEG = 18.02  # published; theta - atan(vy/vx) = 18.016
+PAPER_LENGTH_M, PAPER_CG_M, PAPER_G_MS2 = 2.0, 1.08, 9.81
+# the under-water path of scenario paper, fitted once through Table 1 (write_paper_fit)
+PAPER_PATH_JSON = Path(__file__).resolve().parent / "paper_path.json"
 
 
 @dataclass
@@ -170,6 +174,36 @@ def _jit(rng, v, rel):
     return float(v * (1.0 + rng.uniform(-rel, rel)))
 
 
+def fit_paper_table() -> TableFit:
+    """Fit the under-water path of scenario ``paper`` through Table 1 afresh.
+
+    The penalised fit is ill-conditioned (smoothing weights of 1e-9), so its
+    last digits depend on the machine's LAPACK; scenario ``paper`` therefore
+    renders from the stored result (:func:`paper_fit`), and this function is
+    only there to write and check that file."""
+    import pandas as pd  # local: only this function reads a table
+
+    tab = pd.read_csv(TABLE1_CSV)
+    return fit_table_path(PAPER_ENTRY, PAPER_LENGTH_M, PAPER_CG_M, PAPER_G_MS2,
+                          tab["t_s"].to_numpy(), tab["slope_deg"].to_numpy(),
+                          tab["x_mm"].to_numpy(), tab["y_mm"].to_numpy(), travel=-1)
+
+
+def paper_fit() -> TableFit:
+    """The stored fit of :func:`fit_paper_table` (``paper_path.json``), the same
+    bits on every machine, so that the shipped run renders byte for byte."""
+    d = json.loads(PAPER_PATH_JSON.read_text())
+    return TableFit.from_dict(d, PAPER_ENTRY, PAPER_LENGTH_M, PAPER_CG_M, PAPER_G_MS2)
+
+
+def write_paper_fit(path: Path = PAPER_PATH_JSON) -> None:
+    """Refit Table 1 and store the result (a maintainer's step when Table 1 or
+    the fit changes; the shipped run's truth must then be rendered again)."""
+    d = dict(source="fit_paper_table(): penalised quintic B-splines through Table 1 "
+                    "(pipeline.synth.kinematics.fit_table_path)", **fit_paper_table().to_dict())
+    path.write_text(json.dumps(d, indent=1) + "\n")
+
+
 def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
                   onshore_s: float | None = None, underwater_s: float | None = None) -> Scenario:
     """Build scenario ``name`` (see :data:`SCENARIOS`) for ``seed``.
@@ -194,12 +228,7 @@ def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
     sensor = 1.75
     if name == "paper":
         entry = PAPER_ENTRY
-        import pandas as pd  # local: only this scenario reads a table
-
-        tab = pd.read_csv(TABLE1_CSV)
-        fit = fit_table_path(entry, length, cg, g, tab["t_s"].to_numpy(),
-                             tab["slope_deg"].to_numpy(), tab["x_mm"].to_numpy(),
-                             tab["y_mm"].to_numpy(), travel=-1)
+        fit = paper_fit()
         truth = fit.truth
         fit_info = dict(table_x_offset_mm=fit.x_offset_mm, table_y_offset_mm=fit.y_offset_mm,
                         table_slope_rms_deg=fit.slope_rms_deg, table_cg_rms_mm=fit.cg_rms_mm)
