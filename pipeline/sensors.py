@@ -36,8 +36,12 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.cfc import (CFC_CLASSES, DEFAULT_CFC, DESIGN_FACTOR, MIN_RATE_PER_CFC,  # noqa: F401
+                          cfc_coefficients, cfc_filter, cfc_filter_difference_equation,
+                          cfc_gain_db, cfc_padlen, check_cfc)
 from pipeline.config import G0
 from pipeline.errors import InputError
+from pipeline.onset import Onset, detect_impact_onset  # noqa: F401
 
 # --------------------------------------------------------------------------- mapping
 
@@ -54,10 +58,6 @@ CHANNELS: dict[str, str] = {"axial": "ax_ms2", "radial": "ay_ms2", "lateral": "a
 
 ROS2_IMU = "sensor_msgs/msg/Imu"
 
-#: CFC class -> nominal -3 dB frequency of the forward-backward filter [Hz] (SAE J211)
-CFC_CLASSES: dict[int, float] = {60: 100.0, 180: 300.0, 600: 1000.0, 1000: 1650.0}
-DEFAULT_CFC = 60
-MIN_RATE_PER_CFC = 10.0  # SAE J211: sample rate >= 10 x the CFC number
 
 
 def ms2_to_g(a_ms2):
@@ -273,122 +273,7 @@ def read_accel_mcap(path: str | Path, topic: str = "/accel") -> AccelLog:
                     message_count=n, topics=topics, metadata=metadata)
 
 
-# --------------------------------------------------------------------------- CFC filter
-
-#: design frequency of each pass per CFC unit: SAE J211 (2.0775) and ISO 6487 (1.25 x 5/3)
-DESIGN_FACTOR = {"SAE": 2.0775, "ISO": 1.25 * 5.0 / 3.0}
-
-
-def check_cfc(cfc: int, fs_hz: float) -> None:
-    """ValueError unless ``cfc`` is a J211 class the sample rate can carry (fs >= 10 x CFC)."""
-    if cfc not in CFC_CLASSES:
-        raise ValueError(f"CFC {cfc!r} is not a channel class; use one of "
-                         f"{', '.join(str(c) for c in CFC_CLASSES)}")
-    if not fs_hz >= MIN_RATE_PER_CFC * cfc:
-        raise ValueError(f"sample rate {fs_hz:.6g} Hz cannot carry CFC {cfc}: SAE J211 asks "
-                         f"for at least {MIN_RATE_PER_CFC:g} x {cfc} = "
-                         f"{MIN_RATE_PER_CFC * cfc:.0f} Hz")
-
-
-def cfc_coefficients(cfc: int, fs_hz: float,
-                     standard: str = "SAE") -> tuple[np.ndarray, np.ndarray]:
-    """2-pole Butterworth low-pass of one CFC pass, SAE J211/1 Appendix C form.
-
-    Returns (b, a) for ``y[n] = a0 x[n] + a1 x[n-1] + a2 x[n-2] + b1 y[n-1] + b2 y[n-2]``
-    written as scipy's ``a = [1, -b1, -b2]``.
-
-    With T = 1/fs:  w_d = 2 pi CFC 2.0775 (J211; ISO 6487: 2 pi CFC 1.25 5/3),
-    w_a = tan(w_d T / 2), a0 = w_a^2 / (1 + sqrt2 w_a + w_a^2), a1 = 2 a0, a2 = a0,
-    b1 = -2 (w_a^2 - 1) / (1 + sqrt2 w_a + w_a^2),
-    b2 = (-1 + sqrt2 w_a - w_a^2) / (1 + sqrt2 w_a + w_a^2).
-    """
-    wd = 2.0 * math.pi * cfc * DESIGN_FACTOR[standard]
-    wa = math.tan(wd / fs_hz / 2.0)
-    den = 1.0 + math.sqrt(2.0) * wa + wa * wa
-    a0 = wa * wa / den
-    b1 = -2.0 * (wa * wa - 1.0) / den
-    b2 = (-1.0 + math.sqrt(2.0) * wa - wa * wa) / den
-    return np.array([a0, 2.0 * a0, a0]), np.array([1.0, -b1, -b2])
-
-
-def cfc_padlen(cfc: int, fs_hz: float, n: int) -> int:
-    """Samples of odd extension at each end: three periods of the -3 dB frequency."""
-    return int(min(n - 1, math.ceil(3.0 * fs_hz / CFC_CLASSES[cfc])))
-
-
-def cfc_filter(x, fs_hz: float, cfc: int, standard: str = "SAE") -> np.ndarray:
-    """SAE J211 / ISO 6487 channel-frequency-class filter (phaseless, 4 poles in effect).
-
-    The 2-pole Butterworth of :func:`cfc_coefficients` (built as
-    ``scipy.signal.butter(2, DESIGN_FACTOR * CFC, fs=fs)``, identical
-    coefficients) is run forward and then backward over the record with
-    ``scipy.signal.sosfiltfilt``. End handling: the record is extended at each
-    end by its point reflection (odd extension, which keeps the end value and
-    slope) over three periods of the -3 dB frequency, and each pass starts in
-    the steady state of its first sample; the extension is cut off afterwards.
-    The combined response is -3 dB at about 5/3 CFC (100, 300, 1000, 1650 Hz).
-
-    Parameters
-    ----------
-    x : array (n,)     uniformly sampled signal (any unit)
-    fs_hz : float      sample rate [Hz]
-    cfc : int          60, 180, 600 or 1000
-
-    Raises
-    ------
-    ValueError
-        Unknown class, a sample rate below 10 x CFC, or fewer than 2 samples.
-    """
-    from scipy.signal import butter, sosfiltfilt
-
-    check_cfc(cfc, fs_hz)
-    x = np.asarray(x, dtype=float)
-    if x.ndim != 1 or x.size < 2:
-        raise ValueError("the CFC filter needs a 1-D record of at least 2 samples")
-    sos = butter(2, DESIGN_FACTOR[standard] * cfc, btype="low", fs=fs_hz, output="sos")
-    return sosfiltfilt(sos, x, padtype="odd", padlen=cfc_padlen(cfc, fs_hz, x.size))
-
-
-def cfc_filter_difference_equation(x, fs_hz: float, cfc: int, standard: str = "SAE") -> np.ndarray:
-    """The same filter as :func:`cfc_filter`, written out as the J211 difference equation.
-
-    A plain loop over ``y[n] = a0 x[n] + a1 x[n-1] + a2 x[n-2] + b1 y[n-1] + b2 y[n-2]``,
-    forward then backward, with the same odd extension and steady-state start
-    as :func:`cfc_filter`. Slow; kept as the reference the tests compare with.
-    """
-    check_cfc(cfc, fs_hz)
-    x = np.asarray(x, dtype=float)
-    b, a = cfc_coefficients(cfc, fs_hz, standard)
-    a0, a1, a2 = b
-    b1, b2 = -a[1], -a[2]
-    m = cfc_padlen(cfc, fs_hz, x.size)
-    ext = np.concatenate([2 * x[0] - x[m:0:-1], x, 2 * x[-1] - x[-2:-m - 2:-1]])
-
-    def one_pass(u):
-        y = np.empty_like(u)
-        # steady state of a constant input u[0]: y = u[0] (unit DC gain)
-        x1 = x2 = y1 = y2 = u[0]
-        for i, xi in enumerate(u):
-            yi = a0 * xi + a1 * x1 + a2 * x2 + b1 * y1 + b2 * y2
-            x2, x1, y2, y1 = x1, xi, y1, yi
-            y[i] = yi
-        return y
-
-    y = one_pass(ext)
-    y = one_pass(y[::-1])[::-1]
-    return y[m:m + x.size]
-
-
-def cfc_gain_db(f_hz, fs_hz: float, cfc: int, standard: str = "SAE") -> np.ndarray:
-    """Gain of the forward-backward CFC filter at f [dB]: 20 log10 |H(e^jwT)|^2."""
-    from scipy.signal import freqz
-
-    b, a = cfc_coefficients(cfc, fs_hz, standard)
-    _, h = freqz(b, a, worN=np.atleast_1d(np.asarray(f_hz, float)), fs=fs_hz)
-    return 20.0 * np.log10(np.abs(h) ** 2)
-
-
-# --------------------------------------------------------------------------- peaks, onset
+# --------------------------------------------------------------------------- peaks
 
 def extrema(t_s, y) -> dict:
     """Minimum and maximum of a sampled channel and their times.
@@ -411,58 +296,6 @@ def extrema(t_s, y) -> dict:
                 tv = float(t[i] + d * 0.5 * (t[i + 1] - t[i - 1]))
         out[name], out[f"t_{name}_s"] = v, tv
     return out
-
-
-def detect_impact_onset(t_s, axial_g, radial_g, fs_hz: float, threshold_g: float = 2.0,
-                        quiet_fraction: float = 0.1, cfc: int = 600,
-                        departure_sigma: float = 8.0, hold_s: float = 2.5e-4) -> float:
-    """Time the impact begins [s, same clock as t_s], from the acceleration alone.
-
-    Each channel (axial, radial) is CFC-filtered (class ``cfc``, which removes
-    the structural ringing) and compared with its own level over the first
-    ``quiet_fraction`` of the record (median; noise from the MAD). The impact
-    is confirmed by the first sample where the magnitude of the deviations
-    exceeds ``threshold_g``; the onset is the first earlier moment where a
-    channel leaves its level by more than ``departure_sigma`` noise and stays
-    out for ``hold_s``, walked back to where it was last within 3 noise. The
-    filter spreads a sharp edge backwards in time (about 2.5 ms at CFC 180,
-    0.5 ms at CFC 600 on the synthetic logs, hence CFC 600 here: it still takes
-    3-5 kHz ringing down by more than 30 dB); a load that builds up slowly is
-    found later, when it clears the noise.
-
-    Raises
-    ------
-    ValueError
-        No sample exceeds the threshold (no impact in the record).
-    """
-    t = np.asarray(t_s, dtype=float)
-    dev, sig = [], []
-    nq = max(int(quiet_fraction * t.size), 10)
-    for x in (axial_g, radial_g):
-        f = cfc_filter(x, fs_hz, cfc)
-        level = float(np.median(f[:nq]))
-        noise = 1.4826 * float(np.median(np.abs(f[:nq] - level)))
-        dev.append(f - level)
-        sig.append(max(noise, 1e-12))
-    dev = np.array(dev)
-    mag = np.hypot(dev[0], dev[1])
-    above = np.nonzero(mag > threshold_g)[0]
-    above = above[above >= nq]
-    if above.size == 0:
-        raise ValueError(f"no impact found: the acceleration never departs more than "
-                         f"{threshold_g:g} g from its level after the first "
-                         f"{quiet_fraction:.0%} of the record")
-    i1 = int(above[0])
-    z = np.max(np.abs(dev) / np.array(sig)[:, None], axis=0)
-    hold = max(int(round(hold_s * fs_hz)), 1)
-    out = z > departure_sigma
-    # first index in [nq, i1] that starts a run of `hold` samples out of the noise
-    run = np.convolve(out.astype(int), np.ones(hold, int), mode="full")[hold - 1:]
-    cand = np.nonzero(run[nq:i1 + 1] >= hold)[0]
-    j = nq + int(cand[0]) if cand.size else i1
-    while j > 0 and z[j - 1] > 3.0:
-        j -= 1
-    return float(t[j])
 
 
 # --------------------------------------------------------------------------- processing
@@ -499,7 +332,8 @@ def entry_log_time_from_metadata(log: AccelLog) -> int | None:
 
 
 def process_accel(log: AccelLog, cfc: int = DEFAULT_CFC, entry_log_time_ns: int | None = None,
-                  t_in_s: float = 0.0, detect_onset: bool = False) -> AccelResult:
+                  t_in_s: float = 0.0, detect_onset: bool = False,
+                  force_onset: bool = False) -> AccelResult:
     """Filter a log, put it on the water-entry time base and summarise its extremes.
 
     Time base (``summary["time_base"]``):
@@ -509,7 +343,9 @@ def process_accel(log: AccelLog, cfc: int = DEFAULT_CFC, entry_log_time_ns: int 
       ``waterentry`` metadata, and ``t_in_s`` the measured entry moment on the
       cameras' clock (``entry_state.json``; 0 when not measured);
     - ``onset`` (``detect_onset``): the entry is the impact onset found in the
-      signal by :func:`detect_impact_onset`.
+      signal by :func:`pipeline.onset.detect_impact_onset`; an ambiguous onset
+      is an error unless ``force_onset`` (then the summary says why it is
+      ambiguous). The summary carries the onset's confidence figures.
 
     Raises
     ------
@@ -534,12 +370,18 @@ def process_accel(log: AccelLog, cfc: int = DEFAULT_CFC, entry_log_time_ns: int 
     filt = {name: cfc_filter(v, fs, cfc) for name, v in raw.items()}
     if detect_onset:
         try:
-            t_on = detect_impact_onset(log.t_s, raw["axial"], raw["radial"], fs)
+            on = detect_impact_onset(log.t_s, raw["axial"], raw["radial"], fs)
         except ValueError as exc:
-            raise InputError(f"{log.path}: {exc}") from None
-        t0_ns = int(log.log_time_ns[int(np.searchsorted(log.t_s, t_on))])
+            raise InputError(f"{log.path}: topic {log.topic}: {exc}") from None
+        if on.ambiguous and not force_onset:
+            raise InputError(f"{log.path}: topic {log.topic}: ambiguous impact onset at "
+                             f"t = {on.t_s:.6g} s ({on.ambiguous}); give the entry log time, "
+                             f"or force the onset")
+        t0_ns = int(log.log_time_ns[on.index])
         base = {"source": "onset", "entry_log_time_s": t0_ns * 1e-9,
-                "detail": "water entry taken as the impact onset detected in the signal"}
+                "detail": "water entry taken as the impact onset detected in the signal"
+                          + (" (forced although ambiguous)" if on.ambiguous else ""),
+                **on.summary()}
     else:
         if entry_log_time_ns is None:
             entry_log_time_ns = entry_log_time_from_metadata(log)

@@ -206,7 +206,8 @@ def test_both_encodings_give_the_same_numbers(tmp_path):
 def test_onset_detection_and_time_base(tmp_path):
     t, t_ns, a, _ = pulse_log(seed=4, t_entry=2.5)
     on = detect_impact_onset(t, a[0] / G0, a[1] / G0, FS)
-    assert on == pytest.approx(0.0, abs=1e-3)  # true onset at t = 0
+    assert on.t_s == pytest.approx(0.0, abs=1e-3)  # true onset at t = 0
+    assert on.ambiguous == ""
     p = tmp_path / "p.mcap"
     write_json_mcap(p, t_ns, *a)
     log = read_accel_mcap(p)

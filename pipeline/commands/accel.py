@@ -28,6 +28,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="water entry on the log's clock [ns] (default: the log's metadata)")
     p.add_argument("--detect-onset", action="store_true",
                    help="take the water entry as the impact onset found in the signal")
+    p.add_argument("--force-onset", action="store_true",
+                   help="with --detect-onset: keep an onset found ambiguous (the summary "
+                        "says why) instead of stopping")
     p.add_argument("--out", type=Path, required=True, help="output accel.csv")
     p.add_argument("--summary", type=Path, default=None,
                    help="summary JSON (default: <out stem>_summary.json beside --out)")
@@ -67,10 +70,12 @@ def run(args) -> int:
     if args.detect_onset and (args.entry_state or args.entry_log_time_ns is not None):
         raise InputError("--detect-onset cannot be combined with --entry-state or "
                          "--entry-log-time-ns")
+    if args.force_onset and not args.detect_onset:
+        raise InputError("--force-onset goes with --detect-onset")
     t_in = t_in_from_entry_state(args.entry_state) if args.entry_state else 0.0
     log = read_accel_mcap(args.mcap, topic)
     res = process_accel(log, cfc, entry_log_time_ns=args.entry_log_time_ns, t_in_s=t_in,
-                        detect_onset=args.detect_onset)
+                        detect_onset=args.detect_onset, force_onset=args.force_onset)
     summary = dict(res.summary)
     summary["mcap"] = Path(args.mcap).name
     summary["run"] = cfg.name
