@@ -21,6 +21,7 @@ from pipeline.errors import WaterEntryError
 COMMANDS = {
     "simulate": ("simulate", "simulate a water entry from an entry state"),
     "synth": ("synth", "render a synthetic run folder with exact ground truth"),
+    "calibrate": ("calibrate", "calibrate a camera (lens and trajectory plane) from a chessboard"),
     "track": ("track", "track head, tail, CG and slope angle in a video"),
     "entry-state": ("entry_state", "regress an on-shore track to the water-entry state"),
     "accel": ("accel", "read, filter and summarise an accelerometer MCAP log"),
