@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline import adapter
 from pipeline.config import Vehicle, Water
 from pipeline.errors import InputError, ModelError
 from pipeline.model import control
@@ -130,9 +131,7 @@ def setup_from_args(args, default_dt_s: float = 1e-4) -> StudySetup:
 
         p = Path(args.run)
         cfg = load_run(p / "run.toml" if p.is_dir() else p)
-        from pipeline.stages import make_body
-
-        body = make_body(cfg)
+        body = adapter.run_body(cfg)
         vehicle, water = cfg.vehicle, cfg.water
         dt, wetted = cfg.simulation.dt_s, cfg.simulation.wetted
         source = f"run {cfg.name}"

@@ -92,8 +92,11 @@ def test_cli_writes_the_state(tmp_path, capsys, travel):
     assert es["theta_deg"] == pytest.approx(truth[i["theta_deg"]], abs=0.2)
     assert es["omega_degs"] == pytest.approx(truth[i["omega_degs"]], abs=2.0)
     assert es["t_in_s"] == pytest.approx(0.0, abs=1e-3)
-    assert es["provenance"]["track"] == "track.csv"
-    assert str(tmp_path) not in out.read_text()  # no machine paths in outputs
+    assert es["source"] == "measured"
+    prov = json.loads((out.parent / "entry_state_provenance.json").read_text())
+    assert prov["track"] == "track.csv" and prov["camera"] == "onshore"
+    for f in (out, out.parent / "entry_state_provenance.json"):
+        assert str(tmp_path) not in f.read_text()  # no machine paths in outputs
     printed = json.loads(capsys.readouterr().out)
     assert printed["theta_deg"] == es["theta_deg"]
 

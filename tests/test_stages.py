@@ -5,6 +5,7 @@ import json
 import pytest
 
 from pipeline import stages
+from pipeline.stages import catalog, compare, entry_state, runner
 from pipeline.errors import InputError
 from pipeline.ioutil import write_text
 
@@ -68,7 +69,7 @@ def test_code_version_in_key(setup, monkeypatch):
     calls = []
     _runner(setup).run(_stage(setup, calls))
     # a changed source of the stage's module changes the key
-    monkeypatch.setitem(stages._SOURCE_HASHES, "pipeline.compare", "edited")
+    monkeypatch.setitem(runner._SOURCE_HASHES, "pipeline.compare", "edited")
     assert _runner(setup).run(_stage(setup, calls)) is True
 
 
@@ -111,15 +112,15 @@ def test_entry_covariance_from_cov_block_and_stds():
     es = {"vx_ms": 1.0, "vy_ms": 2.0, "omega_degs": 3.0, "theta_deg": 4.0,
           "cov": {"keys": ["t_in_s", "theta_deg", "vx_ms", "vy_ms", "omega_degs"],
                   "matrix": np.diag([9.0, 4.0, 1.0, 2.0, 3.0]).tolist()}}
-    mean, cov = stages.entry_covariance(es)
+    mean, cov = entry_state.covariance(es)
     # reordered to (vx, vy, omega, theta)
     assert mean.tolist() == [1.0, 2.0, 3.0, 4.0]
     assert np.diag(cov).tolist() == [1.0, 2.0, 3.0, 4.0]
     es2 = {"vx_ms": 1.0, "vy_ms": 2.0, "omega_degs": 3.0, "theta_deg": 4.0,
            "vx_ms_std": 0.1, "vy_ms_std": 0.2, "omega_degs_std": 1.0, "theta_deg_std": 0.5}
-    assert np.allclose(np.diag(stages.entry_covariance(es2)[1]), [0.01, 0.04, 1.0, 0.25])
+    assert np.allclose(np.diag(entry_state.covariance(es2)[1]), [0.01, 0.04, 1.0, 0.25])
     del es2["theta_deg_std"]
-    assert stages.entry_covariance(es2) is None
+    assert entry_state.covariance(es2) is None
 
 
 def test_accel_noise_floor_before_entry():
@@ -128,9 +129,9 @@ def test_accel_noise_floor_before_entry():
     t = np.arange(-0.1, 0.1, 5e-5)
     # free flight: constant 0.2 g plus white noise of 0.3 g; a -25 g pulse after entry
     y = 0.2 + rng.normal(0, 0.3, t.size) - 25 * np.exp(-((t - 0.06) / 0.01) ** 2)
-    assert stages.accel_noise_g(t, y) == pytest.approx(0.3, rel=0.05)
+    assert compare.accel_noise_g(t, y) == pytest.approx(0.3, rel=0.05)
     short = t > -0.021  # no sample in the pre-entry window
-    assert stages.accel_noise_g(t[short], y[short]) == 0.0
+    assert compare.accel_noise_g(t[short], y[short]) == 0.0
 
 
 def test_compare_wires_the_underwater_track_with_its_time_shift(tmp_path):
@@ -170,8 +171,7 @@ def test_compare_wires_the_underwater_track_with_its_time_shift(tmp_path):
     track.loc[3, "ok"] = 0
     track.loc[3, "slope_deg"] = 0.0  # a rejected row must not count
     write_csv(paths.p("track_underwater.csv"), track)
-    stages.do_compare(cfg, paths, paths.p("comparison.json"))
-    comp = json.loads(paths.p("comparison.json").read_text())
+    comp = compare.comparison(cfg, paths)
     tr = comp["trajectory"]["track"]
     assert tr["n"] == tc.size - 1 and tr["travel"] == -1 and tr["t_shift_s"] == t_in
     assert tr["slope_rms_deg"] == pytest.approx(0.0, abs=1e-6)
@@ -185,8 +185,6 @@ def test_usable_rows_take_partly_visible_rows_placed_from_one_end():
     import numpy as np
     import pandas as pd
 
-    from pipeline.stages import usable_rows
-
     df = pd.DataFrame({
         "ok": [1, 0, 0, 0, 0],
         "cg_from": ["ends", "nose_and_length", "tail_and_length", "nose_and_length", np.nan],
@@ -194,6 +192,6 @@ def test_usable_rows_take_partly_visible_rows_placed_from_one_end():
         "cg_y_mm": [1.0, 2.0, 3.0, 4.0, 5.0],
         "slope_deg": [60.0, 61.0, 62.0, 63.0, 64.0],
     })
-    assert list(usable_rows(df).index) == [0]
+    assert list(catalog.usable_rows(df).index) == [0]
     # a partial row counts only with a finite CG and slope; unmeasured rows never
-    assert list(usable_rows(df, partial=True).index) == [0, 1, 2]
+    assert list(catalog.usable_rows(df, partial=True).index) == [0, 1, 2]

@@ -13,7 +13,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
+
+from pipeline.config import load_run
+from pipeline.errors import InputError
+from pipeline.ioutil import read_json
+from pipeline.stages import accel as stage
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -39,12 +45,6 @@ def summary_path(out: Path) -> Path:
 
 def t_in_from_entry_state(path: Path) -> float:
     """``t_in_s`` of an entry_state.json (InputError if missing or not finite)."""
-    import math
-
-    from pipeline.errors import InputError
-
-    from pipeline.ioutil import read_json
-
     doc = read_json(path, "entry state")
     v = doc.get("t_in_s") if isinstance(doc, dict) else None
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -53,31 +53,14 @@ def t_in_from_entry_state(path: Path) -> float:
 
 
 def run(args) -> int:
-    import pandas as pd
-
-    from pipeline.config import load_run
-    from pipeline.errors import InputError
-    from pipeline.ioutil import write_csv, write_json
-    from pipeline.sensors import DEFAULT_CFC, process_accel, read_accel_mcap
-
     cfg = load_run(args.run)
-    acc = cfg.accelerometer
-    topic = args.topic or (acc.topic if acc else "/accel")
-    cfc = args.cfc or (acc.cfc if acc and acc.cfc else DEFAULT_CFC)
     if args.detect_onset and (args.entry_state or args.entry_log_time_ns is not None):
         raise InputError("--detect-onset cannot be combined with --entry-state or "
                          "--entry-log-time-ns")
     t_in = t_in_from_entry_state(args.entry_state) if args.entry_state else 0.0
-    log = read_accel_mcap(args.mcap, topic)
-    res = process_accel(log, cfc, entry_log_time_ns=args.entry_log_time_ns, t_in_s=t_in,
-                        detect_onset=args.detect_onset)
-    summary = dict(res.summary)
-    summary["mcap"] = Path(args.mcap).name
-    summary["run"] = cfg.name
-    if acc is not None:
-        summary["sensor_from_tail_m"] = acc.sensor_from_tail_m
-    spath = args.summary or summary_path(args.out)
-    write_csv(args.out, pd.DataFrame(res.columns()))
-    write_json(spath, summary)
+    table, summary = stage.process(cfg, args.mcap, t_in, args.cfc, args.topic,
+                                   entry_log_time_ns=args.entry_log_time_ns,
+                                   detect_onset=args.detect_onset)
+    stage.write(args.out, args.summary or summary_path(args.out), table, summary)
     print(json.dumps(summary, indent=2))
     return 0

@@ -13,6 +13,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from pipeline.config import load_run
+from pipeline.errors import InputError
+from pipeline.ioutil import write_csv
+from pipeline.stages.track import track_camera
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("video", help="video file (on-shore or underwater camera)")
@@ -27,17 +32,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from pipeline.config import load_run
-    from pipeline.errors import InputError
-    from pipeline.ioutil import write_csv
-    from pipeline.vision import track_video
-
     cfg = load_run(args.run)
-    cam = cfg.camera(args.camera)
     if args.every is not None and args.every < 1:
         raise InputError(f"--every must be an integer >= 1, got {args.every}")
-    df = track_video(Path(args.video), cam, cfg.vehicle, every=args.every,
-                     overlay=args.overlay, quiet=args.quiet)
+    df = track_camera(cfg, args.camera, Path(args.video), every=args.every,
+                      overlay=args.overlay, quiet=args.quiet)
     write_csv(args.out, df)
     n_ok = int(df["ok"].sum())
     print(f"track: {len(df)} sampled frames of {df.attrs['frames_decoded']} decoded, "

@@ -21,6 +21,9 @@ import argparse
 import sys
 import time
 
+from pipeline.errors import InputError
+from pipeline.stages import DEFAULT_MC, DEFAULT_SEED, Options, validate
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", metavar="RUN_DIR", help="run folder holding run.toml")
@@ -53,9 +56,6 @@ def _verdict_lines(comp: dict) -> list[str]:
 
 
 def run(args) -> int:
-    from pipeline.errors import InputError
-    from pipeline.stages import DEFAULT_MC, DEFAULT_SEED, Options, validate
-
     mc = DEFAULT_MC if args.mc is None else args.mc
     if mc < 0 or mc == 1:
         raise InputError(f"--mc must be 0 (off) or at least 2, got {mc}")

@@ -36,6 +36,40 @@ from string import Template
 from pipeline.ioutil import atomic_path, write_text
 from pipeline.report import figures as F
 
+# The model's assumptions and the corrections to the paper, as the report states them.
+ASSUMPTIONS = [
+    "Planar motion of a rigid, axisymmetric slender body in the vertical plane of the "
+    "trajectory; body axes at the CG, x toward the nose. Slope angle below the horizontal "
+    "direction of travel, nose down positive; angle of attack = slope - path angle; pitch "
+    "rate positive when it increases the slope (docs/model.md).",
+    "Measured mass, CG station and pitch inertia of the run are used as given; the uniform-body "
+    "values of the paper's Eqs. 2, 3 and 20 are not (Eq. 20 needs the body density, not the "
+    "water's).",
+    "Added masses lambda22, lambda26, lambda66 by strips over the wetted part (sectional value "
+    "pi rho R^2), taken about the CG (Eq. 13 corrected); their rates from the sectional value at "
+    "the waterline station times the immersion rate (Eq. 14 corrected); the added-mass "
+    "accelerations sit in the mass matrix, solved at every step.",
+    "Buoyancy is rho g times the wetted volume, acting at its centroid; its moment is r x F "
+    "(the paper's Eq. 6/19 sign pitches the nose the wrong way), and gravity and buoyancy are "
+    "projected on body axes for the slope convention.",
+    "Viscous loads: slender-body crossflow (Allen-Perkins) integrated by strips with the local "
+    "normal velocity, plus an axial drag, scaled by the wetted part; they hold viscous parts "
+    "only, so the potential (Munk) lift and moment of the added-mass terms are not counted "
+    "twice.",
+    "Wetted length: where the body axis crosses the undisturbed flat free surface (geometric), "
+    "or the paper's dx_a = u dt when [simulation] wetted = \"axial\".",
+    "Not modelled: free-surface deformation, splash, the cavity and its closure, slamming, "
+    "structural flexibility (the paper lists the same limits). Most of the remaining slope "
+    "error is expected in the first milliseconds after entry.",
+    "Integration: classic RK4 at the run's fixed step; the numerical uncertainty is estimated "
+    "from a second run at twice the step.",
+    "Loads are the specific force at the accelerometer station in body axes, in g "
+    "(9.80665 m/s^2); with no [accelerometer] section the station is the CG.",
+    "Other corrections to the paper (Eq. 1 ogive radius, dimensional coefficients of Eq. 15, "
+    "the wetted area of Eq. 17, the sign conventions of the two result sections) are listed in "
+    "docs/model.md.",
+]
+
 ENTRY_ROWS = (("vx_ms", "horizontal velocity", "m/s"), ("vy_ms", "vertical velocity (down)", "m/s"),
               ("omega_degs", "pitch rate", "deg/s"), ("theta_deg", "slope angle", "deg"),
               ("alpha_deg", "angle of attack", "deg"), ("t_in_s", "entry time (camera clock)", "s"))

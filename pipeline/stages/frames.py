@@ -1,0 +1,58 @@
+"""Stages frame_onshore, frame_underwater: one sampled frame with the detection drawn.
+
+The frame is the middle one of the rows measured with the whole body in view
+(``ok = 1``), or the middle row when none is.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pipeline.config import RunConfig
+from pipeline.errors import InputError
+from pipeline.ioutil import write_bytes
+from pipeline.stages import catalog as C
+from pipeline.stages.runner import Stage
+from pipeline.stages.track import camera_slice
+from pipeline.vision.overlay import draw_track_row
+from pipeline.vision.video import FrameReader
+
+
+def overlay_png(cfg: RunConfig, name: str, track_csv: Path) -> bytes:
+    """PNG bytes of the camera's chosen frame with its track row drawn."""
+    import cv2
+
+    cam = cfg.camera(name)
+    df = C.read_track_csv(track_csv, f"{name} track")
+    rows = df[df["ok"] == 1]
+    if rows.empty:
+        rows = df
+    row = rows.iloc[len(rows) // 2]
+    k = int(row["frame"])
+    img = None
+    for _, im in FrameReader(C.require_file(cam.video, f"[camera.{name}] video"),
+                             lambda i: i == k, gray=False):
+        img = im
+        break
+    if img is None:
+        raise InputError(f"{cam.video}: frame {k} does not decode")
+    drawn = draw_track_row(img, row, cfg.vehicle.cg_from_tail_m / cfg.vehicle.length_m)
+    ok, buf = cv2.imencode(".png", drawn)
+    if not ok:
+        raise InputError(f"{track_csv}: cannot encode the overlay frame")
+    return buf.tobytes()
+
+
+def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
+    out = []
+    for name in C.CAMERAS:
+        if name not in cfg.cameras:
+            continue
+        dest, track_csv = paths.p(C.frame(name)), paths.p(C.track(name))
+
+        def run(n=name, o=dest, t=track_csv):
+            write_bytes(o, overlay_png(cfg, n, t))
+        out.append(Stage(f"frame_{name}", {"video": cfg.camera(name).video, "track": track_csv},
+                         camera_slice(cfg, name), ["pipeline.vision", "pipeline.stages"],
+                         {"frame": dest}, run))
+    return out

@@ -1,0 +1,51 @@
+"""Stages track_onshore, track_underwater: a camera's video -> track_<camera>.csv.
+
+The tracking is :func:`pipeline.vision.track_video`; ``waterentry track``
+calls :func:`track_camera` as the stage does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from pipeline.adapter import model_inputs
+from pipeline.config import RunConfig
+from pipeline.ioutil import write_csv
+from pipeline.stages import catalog as C
+from pipeline.stages.runner import Stage
+from pipeline.vision import track_video
+
+MODULES = ["pipeline.vision", "pipeline.kinematics", "pipeline.model.geometry"]
+
+
+def track_camera(cfg: RunConfig, name: str, video: Path | None = None, every: int | None = None,
+                 overlay=None, quiet: bool = False):
+    """Track one camera of the run in ``video`` (default: the camera's own) -> DataFrame."""
+    cam = cfg.camera(name)
+    video = cam.video if video is None else Path(video)
+    if video == cam.video:
+        C.require_file(video, f"[camera.{name}] video")
+    return track_video(video, cam, cfg.vehicle, every=every, overlay=overlay, quiet=quiet)
+
+
+def camera_slice(cfg: RunConfig, name: str) -> dict:
+    """The configuration a camera's stages depend on."""
+    cam = dataclasses.asdict(cfg.camera(name))
+    cam["video"] = C.rel_to_run(cfg, cfg.camera(name).video)
+    return {"camera": cam, "vehicle": model_inputs(cfg)["vehicle"]}
+
+
+def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
+    """One tracking stage per camera of the run."""
+    out = []
+    for name in C.CAMERAS:
+        if name not in cfg.cameras:
+            continue
+        dest = paths.p(C.track(name))
+
+        def run(n=name, o=dest):
+            write_csv(o, track_camera(cfg, n, quiet=opts.quiet))
+        out.append(Stage(f"track_{name}", {"video": cfg.camera(name).video},
+                         camera_slice(cfg, name), MODULES, {"track": dest}, run))
+    return out

@@ -1,0 +1,97 @@
+"""The stages of a run in order, and :func:`validate`, which runs them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pipeline.config import RunConfig, load_run
+from pipeline.errors import InputError
+from pipeline.ioutil import read_json
+from pipeline.stages import accel, compare, entry_state, frames, monte_carlo, report, simulate, track
+from pipeline.stages import catalog as C
+from pipeline.stages.provenance import write_provenance
+from pipeline.stages.runner import Runner, Stage
+
+DEFAULT_MC = 200
+DEFAULT_SEED = 20240607
+
+# In order; each module's ``stages(cfg, paths, opts)`` returns the stages it
+# contributes for this run (none when its section of run.toml is missing).
+STAGE_MODULES = (track, entry_state, accel, simulate, monte_carlo, compare, frames)
+
+# The run-folder file (label of :func:`catalog.run_inputs`) -> the stage that needs it
+NEEDED_BY = {"video.onshore": "track_onshore", "video.underwater": "track_underwater",
+             "accelerometer": "accel", "reference.table": "compare",
+             "vehicle.shape_csv": "simulate"}
+WHAT = {"video.onshore": "[camera.onshore] video", "video.underwater": "[camera.underwater] video",
+        "accelerometer": "[accelerometer] mcap"}
+
+
+@dataclass
+class Options:
+    mc: int = DEFAULT_MC
+    seed: int = DEFAULT_SEED
+    force: bool = False
+    quiet: bool = False
+    cfc: int | None = None
+
+
+@dataclass
+class Result:
+    """What :func:`validate` did: the comparison, the verdict, files and timings."""
+
+    comparison: dict
+    passed: bool
+    html: Path
+    pdf: Path
+    ran: list[str] = field(default_factory=list)
+    cached: list[str] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def build_stages(cfg: RunConfig, paths: C.Paths, opts: Options) -> list[Stage]:
+    """The stages this run supports, in order (see :mod:`pipeline.stages`)."""
+    return [st for mod in STAGE_MODULES for st in mod.stages(cfg, paths, opts)]
+
+
+def _regenerate_hint(cfg: RunConfig) -> str:
+    t = cfg.raw.get("truth") if cfg.synthetic else None
+    if not (isinstance(t, dict) and "scenario" in t and "seed" in t):
+        return ""
+    try:
+        where = cfg.root.relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        where = str(cfg.root)
+    return (f"; a synthetic run: regenerate it with `waterentry synth {where} "
+            f"--scenario {t['scenario']} --seed {t['seed']}`")
+
+
+def check_run_files(cfg: RunConfig) -> None:
+    """Every file of the run folder the pipeline reads exists, before any stage runs."""
+    for label, p in C.run_inputs(cfg).items():
+        if p.is_file():
+            continue
+        sec, _, key = label.rpartition(".")
+        what = WHAT.get(label, f"[{sec}] {key}")
+        raise InputError(f"stage {NEEDED_BY.get(label, 'validate')}: {p}: input file not "
+                         f"found ({what} of {cfg.path.name}){_regenerate_hint(cfg)}")
+
+
+def validate(run_dir, root=None, processed=None, reports=None, opts: Options | None = None,
+             log=None) -> Result:
+    """Run the whole pipeline on a run folder and write the report (see :mod:`pipeline.stages`)."""
+    opts = opts or Options()
+    cfg = load_run(run_dir)
+    paths = C.Paths.for_run(cfg.root, root, processed, reports)
+    paths.processed.mkdir(parents=True, exist_ok=True)
+    runner = Runner(paths.processed, paths.root, force=opts.force, quiet=opts.quiet, log=log)
+    check_run_files(cfg)
+    for st in build_stages(cfg, paths, opts):
+        runner.run(st)
+    write_provenance(cfg, paths, runner, opts)
+    runner.run(report.stage(cfg, paths))
+    comp = read_json(paths.p(C.COMPARISON), "comparison")
+    return Result(comparison=comp, passed=bool(comp["verdict"]["passed"]),
+                  html=paths.reports / "report.html", pdf=paths.reports / "report.pdf",
+                  ran=runner.ran, cached=runner.cached, timings=runner.timings)
