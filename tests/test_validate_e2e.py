@@ -94,3 +94,44 @@ def test_reproducible_bytes(validated, run_dir, tmp_path):
         assert [p.name for p in a] == [p.name for p in b]
         for pa, pb in zip(a, b):
             assert pa.read_bytes() == pb.read_bytes(), pa.name
+
+
+# The commands call the stages' compute functions: each writes the validate
+# stage's file, byte for byte, from the same inputs.
+
+def _same_bytes(a, b):
+    assert a.read_bytes() == b.read_bytes(), f"{a} differs from {b}"
+
+
+def test_simulate_command_writes_the_stage_file(validated, run_dir, tmp_path):
+    _, _, proc, _ = validated
+    out = tmp_path / "sim.csv"
+    assert main(["simulate", "--run", str(run_dir), "--state", str(proc / "entry_state.json"),
+                 "--out", str(out)]) == 0
+    _same_bytes(out, proc / "sim.csv")
+
+
+@pytest.mark.parametrize("camera", ["onshore", "underwater"])
+def test_track_command_writes_the_stage_file(validated, run_dir, tmp_path, camera):
+    _, _, proc, _ = validated
+    out = tmp_path / f"track_{camera}.csv"
+    assert main(["track", str(run_dir / f"{camera}.mp4"), "--run", str(run_dir), "--camera",
+                 camera, "--out", str(out), "--quiet"]) == 0
+    _same_bytes(out, proc / f"track_{camera}.csv")
+
+
+def test_entry_state_command_writes_the_stage_file(validated, run_dir, tmp_path):
+    _, _, proc, _ = validated
+    out = tmp_path / "entry_state.json"
+    assert main(["entry-state", str(proc / "track_onshore.csv"), "--run", str(run_dir),
+                 "--out", str(out), "--quiet"]) == 0
+    _same_bytes(out, proc / "entry_state.json")
+
+
+def test_accel_command_writes_the_stage_files(validated, run_dir, tmp_path, capsys):
+    _, _, proc, _ = validated
+    out = tmp_path / "accel.csv"
+    assert main(["accel", str(run_dir / "accel.mcap"), "--run", str(run_dir), "--entry-state",
+                 str(proc / "entry_state.json"), "--out", str(out)]) == 0
+    _same_bytes(out, proc / "accel.csv")
+    _same_bytes(tmp_path / "accel_summary.json", proc / "accel_summary.json")
