@@ -268,7 +268,7 @@ def test_optimize_warns_when_the_grid_is_not_unimodal(monkeypatch):
     def bimodal(setup, a0, w0, T_s, objective="immersion"):
         return np.abs(np.abs(np.atleast_1d(w0)) - 8.0)
 
-    monkeypatch.setattr(studies, "objective_batch", bimodal)
+    monkeypatch.setattr(studies.optimize, "objective_batch", bimodal)
     with pytest.warns(UserWarning, match="2 local minima"):
         r = studies.run_optimize(FAST, [0.0], grid=21, brent=False, workers=1, progress=False)
     assert r.table2.grid_unimodal.tolist() == [False]

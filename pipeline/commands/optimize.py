@@ -19,7 +19,10 @@ from __future__ import annotations
 
 import argparse
 
-from pipeline.commands.sweep import add_common, allow_negative_lists, check_out_dir, float_list
+from pipeline import studies
+from pipeline.commands.sweep import (add_common, allow_negative_lists, check_alphas, check_out_dir,
+                                     float_list, setup_from_args)
+from pipeline.errors import InputError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,11 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from pipeline import studies
-    from pipeline.errors import InputError
-
     check_out_dir(args.out)
     alphas = float_list(args.alpha, "--alpha")
+    check_alphas(alphas)
     if not (args.T > 0):
         raise InputError(f"--T: the horizon must be > 0 s, got {args.T}")
     if not (args.tol > 0):
@@ -58,7 +59,7 @@ def run(args) -> int:
         raise InputError(f"--workers: needs at least 1, got {args.workers}")
     if args.grid != 0 and args.grid < 3:
         raise InputError(f"--grid: needs at least 3 points (or 0 to skip), got {args.grid}")
-    setup = studies.setup_from_args(args, default_dt_s=studies.OPTIMIZE_DT_S)
+    setup = setup_from_args(args, default_dt_s=studies.OPTIMIZE_DT_S)
     result = studies.run_optimize(setup, alphas_deg=alphas, T_s=args.T, objective=args.objective,
                                   tol_rads=args.tol, grid=args.grid, brent=args.brent,
                                   progress=not args.quiet, workers=args.workers)

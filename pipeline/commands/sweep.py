@@ -15,15 +15,18 @@ the figures (trajectory.png, slope.png, alpha.png, omega.png), index.html
 from __future__ import annotations
 
 import argparse
+import math
 import re
+from pathlib import Path
+
+from pipeline import studies
+from pipeline.adapter import run_body
+from pipeline.config import load_run
+from pipeline.errors import InputError
 
 
 def float_list(text: str, option: str) -> list[float]:
     """Parse ``"0,5,-5"`` into floats; an :class:`InputError` names the option."""
-    import math
-
-    from pipeline.errors import InputError
-
     items = [s.strip() for s in str(text).split(",")]
     if not items or any(s == "" for s in items):
         raise InputError(f"{option}: expected a comma-separated list of numbers, got {text!r}")
@@ -43,10 +46,6 @@ def float_list(text: str, option: str) -> list[float]:
 
 def check_out_dir(text: str) -> None:
     """``--out`` must be a folder or not exist yet (it is created on success only)."""
-    from pathlib import Path
-
-    from pipeline.errors import InputError
-
     p = Path(text)
     if p.exists() and not p.is_dir():
         raise InputError(f"{text}: --out exists and is not a folder")
@@ -77,6 +76,28 @@ def add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress output")
 
 
+def setup_from_args(args, default_dt_s: float = 1e-4) -> studies.StudySetup:
+    """The :class:`~pipeline.studies.StudySetup` of a ``sweep``/``optimize`` command line."""
+    if not (math.isfinite(args.speed) and args.speed > 0):
+        raise InputError(f"--speed: the entry speed must be > 0 m/s, got {args.speed}")
+    if not (math.isfinite(args.slope) and 0 < args.slope < 180):
+        raise InputError(f"--slope: the slope angle must be in (0, 180) deg, got {args.slope}")
+    if args.dt is not None and not (math.isfinite(args.dt) and 0 < args.dt <= 0.01):
+        raise InputError(f"--dt: the step must be in (0, 0.01] s, got {args.dt}")
+    cfg = body = None
+    if args.run:
+        p = Path(args.run)
+        cfg = load_run(p / "run.toml" if p.is_dir() else p)
+        body = run_body(cfg)
+    return studies.make_setup(args.speed, args.slope, run=cfg, body=body, dt_s=args.dt,
+                              wetted=args.wetted, default_dt_s=default_dt_s)
+
+
+def check_alphas(values: list[float], option: str = "--alpha") -> None:
+    if any(abs(a) >= 90 for a in values):
+        raise InputError(f"{option}: angles of attack must be within (-90, 90) deg, got {values}")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     allow_negative_lists(parser)
     add_common(parser)
@@ -94,16 +115,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from pipeline import studies
-
     check_out_dir(args.out)
     if args.alpha is not None:
         values = float_list(args.alpha, "--alpha")
         kind = "alpha"
+        check_alphas(values)
     else:
         values = float_list(args.omega, "--omega")
         kind = "omega"
-    setup = studies.setup_from_args(args)
+        check_alphas([args.alpha0], "--alpha0")
+    if not (math.isfinite(args.t_end) and 0 < args.t_end <= 5.0):
+        raise InputError(f"--t-end: must be in (0, 5] s, got {args.t_end}")
+    setup = setup_from_args(args)
     result = studies.run_sweep(setup, kind=kind, values=values, alpha0_deg=args.alpha0,
                                omega0_degs=args.omega0, t_end_s=args.t_end)
     studies.write_sweep(args.out, result)
