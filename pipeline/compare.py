@@ -1,7 +1,7 @@
 """Simulation against experiment: trajectory, slope, loads and entry state.
 
 Pure numerics on arrays and plain mappings (no file I/O). The stage layer
-(:mod:`pipeline.stages`) reads the files and passes columns in.
+(:mod:`pipeline.stages.compare`) reads the files and passes columns in.
 
 Alignment of a measured trajectory with the simulation (docs/report.md):
 
@@ -72,6 +72,19 @@ def max_abs(a) -> float:
     return float(np.max(np.abs(a))) if a.size else float("nan")
 
 
+def _sim_columns(sim_t_s, sim_x_m, sim_y_m, sim_theta_deg):
+    """Checked simulation columns: time [s], CG [mm], slope [deg]; time strictly increasing."""
+    st = _finite_1d("sim_t_s", sim_t_s)
+    sx = _finite_1d("sim_x_m", sim_x_m) * 1000.0
+    sy = _finite_1d("sim_y_m", sim_y_m) * 1000.0
+    sth = _finite_1d("sim_theta_deg", sim_theta_deg)
+    if not (st.size == sx.size == sy.size == sth.size) or st.size < 2:
+        raise ValueError("simulation columns must have the same length (>= 2)")
+    if np.any(np.diff(st) <= 0):
+        raise ValueError("simulation time must increase strictly")
+    return st, sx, sy, sth
+
+
 def compare_trajectory(sim_t_s, sim_x_m, sim_y_m, sim_theta_deg,
                        data_t_s, data_x_mm, data_y_mm, data_slope_deg,
                        travel: int = 1, t_shift_s: float = 0.0) -> dict:
@@ -101,14 +114,7 @@ def compare_trajectory(sim_t_s, sim_x_m, sim_y_m, sim_theta_deg,
     """
     if travel not in (1, -1):
         raise ValueError(f"travel must be +1 or -1, got {travel!r}")
-    st = _finite_1d("sim_t_s", sim_t_s)
-    sx = _finite_1d("sim_x_m", sim_x_m) * 1000.0
-    sy = _finite_1d("sim_y_m", sim_y_m) * 1000.0
-    sth = _finite_1d("sim_theta_deg", sim_theta_deg)
-    if not (st.size == sx.size == sy.size == sth.size) or st.size < 2:
-        raise ValueError("simulation columns must have the same length (>= 2)")
-    if np.any(np.diff(st) <= 0):
-        raise ValueError("simulation time must increase strictly")
+    st, sx, sy, sth = _sim_columns(sim_t_s, sim_x_m, sim_y_m, sim_theta_deg)
     dt = _finite_1d("data_t_s", data_t_s) - float(t_shift_s)
     dx = _finite_1d("data_x_mm", data_x_mm)
     dy = _finite_1d("data_y_mm", data_y_mm)

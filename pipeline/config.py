@@ -236,6 +236,74 @@ def parse_entry_state(obj: Any, where: str, path: Path) -> dict[str, float]:
     return out
 
 
+def _vehicle(r: _Reader, doc: dict) -> Vehicle:
+    v = r.section(doc, "vehicle")
+    vehicle = Vehicle(
+        length_m=r.number(v, "vehicle", "length_m", positive=True),
+        mass_kg=r.number(v, "vehicle", "mass_kg", positive=True),
+        cg_from_tail_m=r.number(v, "vehicle", "cg_from_tail_m", positive=True),
+        pitch_inertia_kgm2=r.number(v, "vehicle", "pitch_inertia_kgm2", positive=True),
+        shape_csv=r.file(v, "vehicle", "shape_csv", required=False),
+    )
+    if not vehicle.cg_from_tail_m < vehicle.length_m:
+        r.fail("vehicle", f"cg_from_tail_m ({vehicle.cg_from_tail_m:g}) must be less than "
+                          f"length_m ({vehicle.length_m:g})")
+    return vehicle
+
+
+def _accelerometer(r: _Reader, doc: dict, vehicle: Vehicle) -> Accelerometer | None:
+    a = r.section(doc, "accelerometer", required=False)
+    if a is None:
+        return None
+    cfc = a.get("cfc")
+    if cfc is not None and cfc not in (60, 180, 600, 1000):
+        r.fail("accelerometer", f"cfc must be one of 60, 180, 600, 1000, got {cfc!r}")
+    entry_ns = a.get("entry_log_time_ns")
+    if entry_ns is not None and (isinstance(entry_ns, bool) or not isinstance(entry_ns, int)
+                                 or entry_ns < 0):
+        r.fail("accelerometer", f"entry_log_time_ns must be an integer >= 0 (ns), "
+                                f"got {entry_ns!r}")
+    time_base = r.string(a, "accelerometer", "time_base", "run")
+    if time_base not in ("run", "onset"):
+        r.fail("accelerometer", f"time_base must be 'run' or 'onset', got {time_base!r}")
+    accel = Accelerometer(
+        mcap=r.file(a, "accelerometer", "mcap"),
+        topic=r.string(a, "accelerometer", "topic", "/accel"),
+        sensor_from_tail_m=r.number(a, "accelerometer", "sensor_from_tail_m"),
+        cfc=cfc,
+        entry_log_time_ns=entry_ns,
+        time_base=time_base,
+    )
+    if not 0 <= accel.sensor_from_tail_m <= vehicle.length_m:
+        r.fail("accelerometer", f"sensor_from_tail_m ({accel.sensor_from_tail_m:g}) must "
+                                f"lie on the body, 0..{vehicle.length_m:g} m")
+    return accel
+
+
+def _reference(r: _Reader, doc: dict, path: Path) -> Reference:
+    ref = r.section(doc, "reference", required=False) or {}
+    es = ref.get("entry_state")
+    return Reference(
+        table=r.file(ref, "reference", "table", required=False),
+        peak_radial_g=r.number(ref, "reference", "peak_radial_g", required=False),
+        peak_time_s=r.number(ref, "reference", "peak_time_s", required=False),
+        entry_state=parse_entry_state(es, "reference.entry_state", path) if es is not None else None,
+        source=r.string(ref, "reference", "source", ""),
+    )
+
+
+def _simulation(r: _Reader, doc: dict) -> Simulation:
+    s = r.section(doc, "simulation", required=False) or {}
+    wetted = r.string(s, "simulation", "wetted", "geometric")
+    if wetted not in ("geometric", "axial"):
+        r.fail("simulation", f"wetted must be 'geometric' or 'axial', got {wetted!r}")
+    return Simulation(
+        dt_s=r.number(s, "simulation", "dt_s", 1e-4, positive=True),
+        t_end_s=r.number(s, "simulation", "t_end_s", 0.15, positive=True),
+        wetted=wetted,
+    )
+
+
 def load_run(path: str | Path) -> RunConfig:
     """Read and validate a run.toml (or a run folder holding one)."""
     path = Path(path)
@@ -255,83 +323,23 @@ def load_run(path: str | Path) -> RunConfig:
     synthetic = run.get("synthetic", False)
     if not isinstance(synthetic, bool):
         r.fail("run", f"synthetic must be true or false, got {synthetic!r}")
-
-    v = r.section(doc, "vehicle")
-    vehicle = Vehicle(
-        length_m=r.number(v, "vehicle", "length_m", positive=True),
-        mass_kg=r.number(v, "vehicle", "mass_kg", positive=True),
-        cg_from_tail_m=r.number(v, "vehicle", "cg_from_tail_m", positive=True),
-        pitch_inertia_kgm2=r.number(v, "vehicle", "pitch_inertia_kgm2", positive=True),
-        shape_csv=r.file(v, "vehicle", "shape_csv", required=False),
-    )
-    if not vehicle.cg_from_tail_m < vehicle.length_m:
-        r.fail("vehicle", f"cg_from_tail_m ({vehicle.cg_from_tail_m:g}) must be less than "
-                          f"length_m ({vehicle.length_m:g})")
-
+    vehicle = _vehicle(r, doc)
     w = r.section(doc, "water", required=False) or {}
     water = Water(
         density_kgm3=r.number(w, "water", "density_kgm3", 1000.0, positive=True),
         g_ms2=r.number(w, "water", "g_ms2", 9.81, positive=True),
     )
-
     cams = r.section(doc, "camera", required=False) or {}
     cameras = {}
     for name, sec in cams.items():
         if not isinstance(sec, dict):
             r.fail(f"camera.{name}", "must be a table")
         cameras[name] = _camera(r, name, sec)
-
-    a = r.section(doc, "accelerometer", required=False)
-    accel = None
-    if a is not None:
-        cfc = a.get("cfc")
-        if cfc is not None and cfc not in (60, 180, 600, 1000):
-            r.fail("accelerometer", f"cfc must be one of 60, 180, 600, 1000, got {cfc!r}")
-        entry_ns = a.get("entry_log_time_ns")
-        if entry_ns is not None and (isinstance(entry_ns, bool) or not isinstance(entry_ns, int)
-                                     or entry_ns < 0):
-            r.fail("accelerometer", f"entry_log_time_ns must be an integer >= 0 (ns), "
-                                    f"got {entry_ns!r}")
-        time_base = r.string(a, "accelerometer", "time_base", "run")
-        if time_base not in ("run", "onset"):
-            r.fail("accelerometer", f"time_base must be 'run' or 'onset', got {time_base!r}")
-        accel = Accelerometer(
-            mcap=r.file(a, "accelerometer", "mcap"),
-            topic=r.string(a, "accelerometer", "topic", "/accel"),
-            sensor_from_tail_m=r.number(a, "accelerometer", "sensor_from_tail_m"),
-            cfc=cfc,
-            entry_log_time_ns=entry_ns,
-            time_base=time_base,
-        )
-        if not 0 <= accel.sensor_from_tail_m <= vehicle.length_m:
-            r.fail("accelerometer", f"sensor_from_tail_m ({accel.sensor_from_tail_m:g}) must "
-                                    f"lie on the body, 0..{vehicle.length_m:g} m")
-
-    ref = r.section(doc, "reference", required=False) or {}
-    es = ref.get("entry_state")
-    reference = Reference(
-        table=r.file(ref, "reference", "table", required=False),
-        peak_radial_g=r.number(ref, "reference", "peak_radial_g", required=False),
-        peak_time_s=r.number(ref, "reference", "peak_time_s", required=False),
-        entry_state=parse_entry_state(es, "reference.entry_state", path) if es is not None else None,
-        source=r.string(ref, "reference", "source", ""),
-    )
-
-    s = r.section(doc, "simulation", required=False) or {}
-    wetted = r.string(s, "simulation", "wetted", "geometric")
-    if wetted not in ("geometric", "axial"):
-        r.fail("simulation", f"wetted must be 'geometric' or 'axial', got {wetted!r}")
-    simulation = Simulation(
-        dt_s=r.number(s, "simulation", "dt_s", 1e-4, positive=True),
-        t_end_s=r.number(s, "simulation", "t_end_s", 0.15, positive=True),
-        wetted=wetted,
-    )
-
+    accel = _accelerometer(r, doc, vehicle)
+    reference = _reference(r, doc, path)
+    simulation = _simulation(r, doc)
     tol = r.section(doc, "tolerances", required=False) or {}
-    tolerances = {}
-    for k in tol:
-        tolerances[k] = r.number(tol, "tolerances", k)
-
+    tolerances = {k: r.number(tol, "tolerances", k) for k in tol}
     return RunConfig(
         path=path,
         name=r.string(run, "run", "name"),
