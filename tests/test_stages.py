@@ -195,3 +195,27 @@ def test_usable_rows_take_partly_visible_rows_placed_from_one_end():
     assert list(catalog.usable_rows(df).index) == [0]
     # a partial row counts only with a finite CG and slope; unmeasured rows never
     assert list(catalog.usable_rows(df, partial=True).index) == [0, 1, 2]
+
+
+def test_a_stage_that_does_not_apply_leaves_no_old_output(setup):
+    calls = []
+    st = _stage(setup, calls)
+    assert _runner(setup).run(st) is True and (setup / "proc" / "out.txt").is_file()
+    st.applies = lambda: False
+    r = _runner(setup)
+    assert r.run(st) is False and r.skipped == ["double"] and calls == ["double"]
+    assert not (setup / "proc" / "out.txt").exists()
+    manifest = json.loads((setup / "proc" / "manifest.json").read_text())
+    assert "double" not in manifest["stages"]
+
+
+def test_optional_input_counts_only_when_present(setup):
+    calls = []
+    st = _stage(setup, calls)
+    st.optional = {"extra": setup / "extra.txt"}
+    assert _runner(setup).run(st) is True          # no extra file: runs all the same
+    assert _runner(setup).run(st) is False         # and is cached
+    (setup / "extra.txt").write_text("x")
+    assert _runner(setup).run(st) is True          # the file appears: the key changes
+    assert _runner(setup).run(st) is False
+    assert calls == ["double", "double"]
