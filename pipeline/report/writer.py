@@ -1,7 +1,7 @@
 """HTML and PDF writers of the validation report, byte-reproducible.
 
 :func:`write_report` takes a plain ``ctx`` dict (built by
-:func:`pipeline.stages.report_context`) and writes
+:func:`pipeline.stages.report.context`) and writes
 
 - ``report.html``: one self-contained file; figures are embedded as base64
   PNG, styles inline, no script and no external link;
