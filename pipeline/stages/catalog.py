@@ -30,6 +30,9 @@ MC_SUMMARY = "mc_summary.json"
 COMPARISON = "comparison.json"
 PROVENANCE = "provenance.json"
 CAMERAS = ("onshore", "underwater")
+# in the reports folder
+REPORT_HTML = "report.html"
+REPORT_PDF = "report.pdf"
 
 
 def track(camera: str) -> str:
@@ -81,6 +84,14 @@ class Paths:
 
     def p(self, name: str) -> Path:
         return self.processed / name
+
+    @property
+    def html(self) -> Path:
+        return self.reports / REPORT_HTML
+
+    @property
+    def pdf(self) -> Path:
+        return self.reports / REPORT_PDF
 
 
 # ---------------------------------------------------------------- readers

@@ -97,7 +97,7 @@ def measure(cfg: RunConfig, track_csv: Path, camera: str = "onshore",
 
 
 def published(cfg: RunConfig) -> dict:
-    """The run's published ``[reference.entry_state]`` (ConfigError-free: InputError if none)."""
+    """The run's published ``[reference.entry_state]``; InputError when it has none."""
     es = cfg.reference.entry_state
     if es is None:
         raise InputError(f"{cfg.path}: no [camera.onshore] to measure the entry state and no "

@@ -127,7 +127,7 @@ def context(cfg: RunConfig, paths: C.Paths) -> dict:
 def stage(cfg: RunConfig, paths: C.Paths) -> Stage:
     """The report stage; its inputs are the processed files present when it is built."""
     inputs = {n: paths.p(n) for n in C.report_inputs() if paths.p(n).is_file()}
-    html, pdf = paths.reports / "report.html", paths.reports / "report.pdf"
+    html, pdf = paths.html, paths.pdf
     return Stage("report", inputs, {"name": cfg.name, "description": cfg.description,
                                     "synthetic": cfg.synthetic,
                                     "reference": dataclasses.asdict(cfg.reference)},

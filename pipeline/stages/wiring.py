@@ -93,5 +93,5 @@ def validate(run_dir, root=None, processed=None, reports=None, opts: Options | N
     runner.run(report.stage(cfg, paths))
     comp = read_json(paths.p(C.COMPARISON), "comparison")
     return Result(comparison=comp, passed=bool(comp["verdict"]["passed"]),
-                  html=paths.reports / "report.html", pdf=paths.reports / "report.pdf",
+                  html=paths.html, pdf=paths.pdf,
                   ran=runner.ran, cached=runner.cached, timings=runner.timings)
