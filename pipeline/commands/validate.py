@@ -20,9 +20,10 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 from pipeline.errors import InputError
-from pipeline.stages import DEFAULT_MC, DEFAULT_SEED, Options, validate
+from pipeline.stages import DEFAULT_MC, DEFAULT_SEED, MissingRunFile, Options, validate
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -55,6 +56,19 @@ def _verdict_lines(comp: dict) -> list[str]:
     return out
 
 
+def regenerate_hint(cfg) -> str:
+    """How to re-render a synthetic run folder whose files are missing ('' for a real run)."""
+    t = cfg.raw.get("truth") if cfg.synthetic else None
+    if not (isinstance(t, dict) and "scenario" in t and "seed" in t):
+        return ""
+    try:
+        where = cfg.root.relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        where = str(cfg.root)
+    return (f"; a synthetic run: regenerate it with `waterentry synth {where} "
+            f"--scenario {t['scenario']} --seed {t['seed']}`")
+
+
 def run(args) -> int:
     mc = DEFAULT_MC if args.mc is None else args.mc
     if mc < 0 or mc == 1:
@@ -62,8 +76,11 @@ def run(args) -> int:
     opts = Options(mc=mc, seed=DEFAULT_SEED if args.seed is None else args.seed,
                    force=args.force, quiet=args.quiet, cfc=args.cfc)
     t0 = time.perf_counter()
-    res = validate(args.run_dir, root=args.root, processed=args.processed, reports=args.reports,
-                   opts=opts)
+    try:
+        res = validate(args.run_dir, root=args.root, processed=args.processed,
+                       reports=args.reports, opts=opts)
+    except MissingRunFile as exc:
+        raise InputError(f"{exc}{regenerate_hint(exc.run)}") from None
     comp = res.comparison
     n_fail = sum(1 for c in comp["verdict"]["checks"] if not c["passed"])
     print(f"run {comp['run']}: entry state {comp['entry_state_source']}; "

@@ -49,8 +49,8 @@ folder's name. Both can be overridden.
 
 from pipeline.stages.catalog import Paths
 from pipeline.stages.runner import Runner, Stage, canonical_json, clean_json, code_version
-from pipeline.stages.wiring import (DEFAULT_MC, DEFAULT_SEED, Options, Result, build_stages,
-                                    validate)
+from pipeline.stages.wiring import (DEFAULT_MC, DEFAULT_SEED, MissingRunFile, Options, Result,
+                                    build_stages, validate)
 
 __all__ = ["Paths", "Runner", "Stage", "canonical_json", "clean_json", "code_version",
-           "DEFAULT_MC", "DEFAULT_SEED", "Options", "Result", "build_stages", "validate"]
+           "DEFAULT_MC", "DEFAULT_SEED", "MissingRunFile", "Options", "Result", "build_stages", "validate"]

@@ -55,16 +55,13 @@ def build_stages(cfg: RunConfig, paths: C.Paths, opts: Options) -> list[Stage]:
     return [st for mod in STAGE_MODULES for st in mod.stages(cfg, paths, opts)]
 
 
-def _regenerate_hint(cfg: RunConfig) -> str:
-    t = cfg.raw.get("truth") if cfg.synthetic else None
-    if not (isinstance(t, dict) and "scenario" in t and "seed" in t):
-        return ""
-    try:
-        where = cfg.root.relative_to(Path.cwd().resolve()).as_posix()
-    except ValueError:
-        where = str(cfg.root)
-    return (f"; a synthetic run: regenerate it with `waterentry synth {where} "
-            f"--scenario {t['scenario']} --seed {t['seed']}`")
+class MissingRunFile(InputError):
+    """A file the run folder names is missing; ``run`` is the run's configuration
+    (the command says how to regenerate a synthetic run)."""
+
+    def __init__(self, msg: str, run: RunConfig | None = None):
+        super().__init__(msg)
+        self.run = run
 
 
 def check_run_files(cfg: RunConfig) -> None:
@@ -74,8 +71,8 @@ def check_run_files(cfg: RunConfig) -> None:
             continue
         sec, _, key = label.rpartition(".")
         what = WHAT.get(label, f"[{sec}] {key}")
-        raise InputError(f"stage {NEEDED_BY.get(label, 'validate')}: {p}: input file not "
-                         f"found ({what} of {cfg.path.name}){_regenerate_hint(cfg)}")
+        raise MissingRunFile(f"stage {NEEDED_BY.get(label, 'validate')}: {p}: input file not "
+                             f"found ({what} of {cfg.path.name})", cfg)
 
 
 def validate(run_dir, root=None, processed=None, reports=None, opts: Options | None = None,
