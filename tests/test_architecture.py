@@ -120,3 +120,37 @@ def test_the_checker_sees_imports_inside_functions(tmp_path):
 def test_every_part_named_exists():
     for part in set(NUMERICS + FILE_IO):
         assert sources(part) and all(p.is_file() for p in sources(part)), part
+
+
+# Library parts whose messages must not speak the command line's language.
+NO_FLAGS = ("pipeline.stages", "pipeline.studies", "pipeline.adapter", "pipeline.tables",
+            "pipeline.config", "pipeline.compare", "pipeline.uncertainty",
+            "pipeline.studies_report")
+
+
+def flag_words(path: Path) -> list[str]:
+    """String literals (f-strings included) that name a command-line option such as --alpha."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+    docs = {id(n.body[0].value) for n in ast.walk(tree)
+            if isinstance(n, (ast.Module, ast.FunctionDef, ast.ClassDef, ast.AsyncFunctionDef))
+            and n.body and isinstance(n.body[0], ast.Expr)
+            and isinstance(n.body[0].value, ast.Constant)}
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docs:
+            for word in node.value.split():
+                w = word.strip("`'\"(),;:.")
+                if w.startswith("--") and len(w) > 2 and w[2].isalpha():
+                    out.append(f"{path.name}:{node.lineno} {w}")
+    return out
+
+
+def test_library_messages_name_no_flags():
+    assert [w for part in NO_FLAGS for f in sources(part) for w in flag_words(f)] == []
+
+
+def test_flag_words_finds_an_option_in_a_message(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text('"""Docs may say --alpha."""\nx = 1\nraise ValueError(f"--t-end: must be > 0, '
+                 'got {x}")\n', encoding="utf-8")
+    assert [w.split()[-1] for w in flag_words(f)] == ["--t-end"]
