@@ -101,7 +101,6 @@ def run(args) -> int:
         raise InputError(f"--dt ({dt:g} s) must not exceed --t-end ({t_end:g} s)")
     wetted = args.wetted or cfg.simulation.wetted
     hydro = hydro_from_options(wetted, args.viscous, args.coefficients)
-    adapter.run_body(cfg)  # a bad [vehicle] fails before the entry is integrated
     res = simulate_entry(cfg, entry, dt_s=dt, t_end_s=t_end, hydro=hydro)
     write_csv(args.out, sim_frame(res))
     ev = res.events
