@@ -67,4 +67,4 @@ def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
         {"accelerometer": {"mcap": C.rel_to_run(cfg, acc.mcap), "topic": acc.topic,
                            "sensor_from_tail_m": acc.sensor_from_tail_m,
                            "cfc": filter_class(cfg, opts.cfc)}},
-        ["pipeline.sensors", "pipeline.stages"], {"accel": out, "summary": summary}, run)]
+        ["pipeline.sensors", *C.STAGE_CODE], {"accel": out, "summary": summary}, run)]

@@ -30,6 +30,9 @@ MC_SUMMARY = "mc_summary.json"
 COMPARISON = "comparison.json"
 PROVENANCE = "provenance.json"
 CAMERAS = ("onshore", "underwater")
+# The code of the stages themselves, hashed into every stage's code version but
+# the tracking's (a change to the wiring does not re-track the videos).
+STAGE_CODE = ["pipeline.stages", "pipeline.adapter", "pipeline.tables"]
 # in the reports folder
 REPORT_HTML = "report.html"
 REPORT_PDF = "report.pdf"

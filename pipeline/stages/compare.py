@@ -213,6 +213,6 @@ def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
         "cameras": {n: dataclasses.asdict(c) for n, c in sorted(cfg.cameras.items())},
         "sensor_from_tail_m": sensor_station(cfg), "name": cfg.name, "synthetic": cfg.synthetic}
     return [Stage("compare", _inputs(cfg, paths), config,
-                  ["pipeline.compare", "pipeline.uncertainty", "pipeline.stages"],
+                  ["pipeline.compare", "pipeline.uncertainty", *C.STAGE_CODE],
                   {"comparison": out}, lambda: write_json(out, comparison(cfg, paths)),
                   optional={"mc_summary": paths.p(C.MC_SUMMARY)})]

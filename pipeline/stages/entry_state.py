@@ -135,8 +135,8 @@ def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
         track_csv = paths.p(C.track("onshore"))
         return [Stage("entry_state", {"track": track_csv},
                       {**camera_slice(cfg, "onshore"), "g_ms2": cfg.water.g_ms2},
-                      ["pipeline.kinematics", "pipeline.stages"], {"entry_state": out},
+                      ["pipeline.kinematics", *C.STAGE_CODE], {"entry_state": out},
                       lambda: write_json(out, measure(cfg, track_csv)))]
     published(cfg)
-    return [Stage("entry_state", {}, {"published": cfg.reference.entry_state}, ["pipeline.stages"],
+    return [Stage("entry_state", {}, {"published": cfg.reference.entry_state}, C.STAGE_CODE,
                   {"entry_state": out}, lambda: write_json(out, published_mapping(cfg)))]

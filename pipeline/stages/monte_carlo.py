@@ -125,5 +125,5 @@ def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
     return [Stage(
         "monte_carlo", {**sim_inputs(cfg, paths), **data_inputs(cfg, paths)},
         {**adapter.model_inputs(cfg), "n": opts.mc, "seed": opts.seed, "peak_sign": peak_sign(cfg)},
-        ["pipeline.model", "pipeline.adapter", "pipeline.uncertainty", "pipeline.stages"], outputs,
+        ["pipeline.model", "pipeline.uncertainty", *C.STAGE_CODE], outputs,
         run, applies=lambda: applies(opts.mc, C.read_entry_state(paths)))]

@@ -131,5 +131,5 @@ def stage(cfg: RunConfig, paths: C.Paths) -> Stage:
     return Stage("report", inputs, {"name": cfg.name, "description": cfg.description,
                                     "synthetic": cfg.synthetic,
                                     "reference": dataclasses.asdict(cfg.reference)},
-                 ["pipeline.report", "pipeline.stages"], {"html": html, "pdf": pdf},
+                 ["pipeline.report", *C.STAGE_CODE], {"html": html, "pdf": pdf},
                  lambda: write_report(context(cfg, paths), html, pdf))

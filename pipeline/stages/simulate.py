@@ -20,7 +20,7 @@ from pipeline.stages import catalog as C
 from pipeline.stages.entry_state import MC_KEYS, published
 from pipeline.stages.runner import Stage
 
-MODULES = ["pipeline.model", "pipeline.adapter", "pipeline.stages"]
+MODULES = ["pipeline.model", *C.STAGE_CODE]
 
 
 def simulate_entry(cfg: RunConfig, entry: EntryState, dt_s: float | None = None,
