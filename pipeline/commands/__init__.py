@@ -1,5 +1,7 @@
-"""One module per CLI command: argument parsing and file I/O of that command.
+"""One module per CLI command: its arguments, their checks and its printing.
 
-Numerics live in the library modules; a command reads its inputs, calls them
-and writes its outputs atomically (:mod:`pipeline.ioutil`).
+A command that makes a file the validate pipeline also makes (``simulate``,
+``track``, ``entry-state``, ``accel``) calls that stage's compute function
+(:mod:`pipeline.stages`) and writes what it returns, atomically
+(:mod:`pipeline.ioutil`); only the commands speak of command-line options.
 """
