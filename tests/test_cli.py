@@ -42,3 +42,19 @@ def test_read_json_errors_name_the_file_and_what_it_holds(tmp_path):
     good = tmp_path / "good.json"
     good.write_text('{"t_in_s": 0.5}')
     assert read_json(good, "entry state") == {"t_in_s": 0.5}
+
+
+def test_a_command_loads_only_its_own_parts():
+    """`waterentry simulate` builds only its own parser: OpenCV and matplotlib, which the
+    tracking and the report need, stay unloaded (a fresh interpreter, so nothing is shared)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom pipeline.cli import build_parser, _command\n"
+            "build_parser(only=_command(['simulate', '--help']))\n"
+            "print(sorted(m for m in ('cv2', 'matplotlib', 'pipeline.vision', 'pipeline.report')"
+            " if m in sys.modules))\n"
+            "build_parser()\n"
+            "print(sorted(m for m in ('cv2', 'pipeline.vision') if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split("\n")[:2] == ["[]", "['cv2', 'pipeline.vision']"]

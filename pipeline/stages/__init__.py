@@ -47,10 +47,21 @@ folder's name. Both can be overridden.
 """
 
 
-from pipeline.stages.catalog import Paths
-from pipeline.stages.runner import Runner, Stage, canonical_json, clean_json, code_version
-from pipeline.stages.wiring import (DEFAULT_MC, DEFAULT_SEED, MissingRunFile, Options, Result,
-                                    build_stages, validate)
+from importlib import import_module
 
-__all__ = ["Paths", "Runner", "Stage", "canonical_json", "clean_json", "code_version",
-           "DEFAULT_MC", "DEFAULT_SEED", "MissingRunFile", "Options", "Result", "build_stages", "validate"]
+# The names of the package, each from its module; imported on first use, so that a
+# command needing one stage (``waterentry simulate``) does not load OpenCV and
+# matplotlib for the others.
+_EXPORTS = {
+    "Paths": "catalog", "Runner": "runner", "Stage": "runner", "canonical_json": "runner",
+    "clean_json": "runner", "code_version": "runner", "DEFAULT_MC": "wiring",
+    "DEFAULT_SEED": "wiring", "MissingRunFile": "wiring", "Options": "wiring",
+    "Result": "wiring", "build_stages": "wiring", "validate": "wiring",
+}
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'pipeline.stages' has no attribute {name!r}")
+    return getattr(import_module(f"pipeline.stages.{_EXPORTS[name]}"), name)
