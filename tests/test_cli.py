@@ -45,8 +45,9 @@ def test_read_json_errors_name_the_file_and_what_it_holds(tmp_path):
 
 
 def test_a_command_loads_only_its_own_parts():
-    """`waterentry simulate` builds only its own parser: OpenCV and matplotlib, which the
-    tracking and the report need, stay unloaded (a fresh interpreter, so nothing is shared)."""
+    """`waterentry simulate` builds only its own parser: the vision and report packages
+    (OpenCV, matplotlib), which the tracking and the report need, stay unloaded (a fresh
+    interpreter, so nothing is shared)."""
     import subprocess
     import sys
 
@@ -55,6 +56,7 @@ def test_a_command_loads_only_its_own_parts():
             "print(sorted(m for m in ('cv2', 'matplotlib', 'pipeline.vision', 'pipeline.report')"
             " if m in sys.modules))\n"
             "build_parser()\n"
-            "print(sorted(m for m in ('cv2', 'pipeline.vision') if m in sys.modules))\n")
+            "print(sorted(m for m in ('pipeline.report', 'pipeline.vision') if m in sys.modules))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split("\n")[:2] == ["[]", "['cv2', 'pipeline.vision']"]
+    # the whole parser (every command) does load them: the check can fail
+    assert out.stdout.split("\n")[:2] == ["[]", "['pipeline.report', 'pipeline.vision']"]

@@ -7,11 +7,13 @@ and its columns are written in one place.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from pipeline.adapter import model_inputs
 from pipeline.config import RunConfig
 from pipeline.errors import InputError
 from pipeline.ioutil import read_json
@@ -198,3 +200,10 @@ def run_inputs(cfg: RunConfig) -> dict[str, Path]:
         files["vehicle.shape_csv"] = cfg.vehicle.shape_csv
     files.update(truth_files(cfg))
     return files
+
+
+def camera_slice(cfg: RunConfig, name: str) -> dict:
+    """The configuration a camera's stages depend on."""
+    cam = dataclasses.asdict(cfg.camera(name))
+    cam["video"] = rel_to_run(cfg, cfg.camera(name).video)
+    return {"camera": cam, "vehicle": model_inputs(cfg)["vehicle"]}

@@ -18,7 +18,6 @@ from pipeline.ioutil import write_json
 from pipeline.kinematics import entry_state_from_track
 from pipeline.stages import catalog as C
 from pipeline.stages.runner import Stage, clean_json
-from pipeline.stages.track import camera_slice
 
 REQUIRED = ("t_s", "frame", "head_x_mm", "head_y_mm", "tail_x_mm", "tail_y_mm", "ok")
 MC_KEYS = ("vx_ms", "vy_ms", "omega_degs", "theta_deg")
@@ -134,7 +133,7 @@ def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
     if "onshore" in cfg.cameras:
         track_csv = paths.p(C.track("onshore"))
         return [Stage("entry_state", {"track": track_csv},
-                      {**camera_slice(cfg, "onshore"), "g_ms2": cfg.water.g_ms2},
+                      {**C.camera_slice(cfg, "onshore"), "g_ms2": cfg.water.g_ms2},
                       ["pipeline.kinematics", *C.STAGE_CODE], {"entry_state": out},
                       lambda: write_json(out, measure(cfg, track_csv)))]
     published(cfg)

@@ -13,7 +13,6 @@ from pipeline.errors import InputError
 from pipeline.ioutil import write_bytes
 from pipeline.stages import catalog as C
 from pipeline.stages.runner import Stage
-from pipeline.stages.track import camera_slice
 from pipeline.vision.overlay import draw_track_row
 from pipeline.vision.video import FrameReader
 
@@ -53,6 +52,6 @@ def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
         def run(n=name, o=dest, t=track_csv):
             write_bytes(o, overlay_png(cfg, n, t))
         out.append(Stage(f"frame_{name}", {"video": cfg.camera(name).video, "track": track_csv},
-                         camera_slice(cfg, name), ["pipeline.vision", *C.STAGE_CODE],
+                         C.camera_slice(cfg, name), ["pipeline.vision", *C.STAGE_CODE],
                          {"frame": dest}, run))
     return out

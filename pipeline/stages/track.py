@@ -6,10 +6,8 @@ calls :func:`track_camera` as the stage does.
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
-from pipeline.adapter import model_inputs
 from pipeline.config import RunConfig
 from pipeline.ioutil import write_csv
 from pipeline.stages import catalog as C
@@ -29,13 +27,6 @@ def track_camera(cfg: RunConfig, name: str, video: Path | None = None, every: in
     return track_video(video, cam, cfg.vehicle, every=every, overlay=overlay, quiet=quiet)
 
 
-def camera_slice(cfg: RunConfig, name: str) -> dict:
-    """The configuration a camera's stages depend on."""
-    cam = dataclasses.asdict(cfg.camera(name))
-    cam["video"] = C.rel_to_run(cfg, cfg.camera(name).video)
-    return {"camera": cam, "vehicle": model_inputs(cfg)["vehicle"]}
-
-
 def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
     """One tracking stage per camera of the run."""
     out = []
@@ -47,5 +38,5 @@ def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
         def run(n=name, o=dest):
             write_csv(o, track_camera(cfg, n, quiet=opts.quiet))
         out.append(Stage(f"track_{name}", {"video": cfg.camera(name).video},
-                         camera_slice(cfg, name), MODULES, {"track": dest}, run))
+                         C.camera_slice(cfg, name), MODULES, {"track": dest}, run))
     return out
