@@ -56,7 +56,8 @@ def test_a_command_loads_only_its_own_parts():
             "print(sorted(m for m in ('cv2', 'matplotlib', 'pipeline.vision', 'pipeline.report')"
             " if m in sys.modules))\n"
             "build_parser()\n"
-            "print(sorted(m for m in ('pipeline.report', 'pipeline.vision') if m in sys.modules))\n")
+            "print(sorted(m for m in ('matplotlib', 'pipeline.vision') if m in sys.modules))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    # the whole parser (every command) does load them: the check can fail
-    assert out.stdout.split("\n")[:2] == ["[]", "['pipeline.report', 'pipeline.vision']"]
+    # every command's parser (validate's included) loads the vision package, matplotlib
+    # only once a report or a figure is made
+    assert out.stdout.split("\n")[:2] == ["[]", "['pipeline.vision']"]

@@ -14,7 +14,6 @@ import numpy as np
 from pipeline.config import RunConfig
 from pipeline.errors import InputError
 from pipeline.ioutil import read_json
-from pipeline.report.writer import ASSUMPTIONS, write_report
 from pipeline.stages import catalog as C
 from pipeline.stages.runner import Stage
 from pipeline.tables import read_csv
@@ -94,6 +93,9 @@ def _entry_note(es: dict) -> str:
 
 def context(cfg: RunConfig, paths: C.Paths) -> dict:
     """Everything the report writers need, read from the processed folder."""
+    # the report package loads matplotlib (0.7 s): imported when a report is made,
+    # not with the stages (a cached validate, the other commands)
+    from pipeline.report.writer import ASSUMPTIONS
     es = C.read_entry_state(paths)
     sim = C.read_sim(paths.p(C.SIM))
     measured = es.get("source") == "measured"
@@ -128,8 +130,12 @@ def stage(cfg: RunConfig, paths: C.Paths) -> Stage:
     """The report stage; its inputs are the processed files present when it is built."""
     inputs = {n: paths.p(n) for n in C.report_inputs() if paths.p(n).is_file()}
     html, pdf = paths.html, paths.pdf
+
+    def run():
+        from pipeline.report.writer import write_report  # matplotlib: see context()
+        write_report(context(cfg, paths), html, pdf)
     return Stage("report", inputs, {"name": cfg.name, "description": cfg.description,
                                     "synthetic": cfg.synthetic,
                                     "reference": dataclasses.asdict(cfg.reference)},
                  ["pipeline.report", *C.STAGE_CODE], {"html": html, "pdf": pdf},
-                 lambda: write_report(context(cfg, paths), html, pdf))
+                 run)
