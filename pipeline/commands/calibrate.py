@@ -20,7 +20,7 @@ from pathlib import Path
 from pipeline.config import load_run
 from pipeline.errors import InputError
 from pipeline.ioutil import atomic_path
-from pipeline.vision.calibrate import Board, calibrate_camera
+from pipeline.vision.calibrate import Board, QualityError, calibrate_camera
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -64,10 +64,13 @@ def run(args) -> int:
     cfg = load_run(args.run)
     cfg.camera(args.camera)  # the section must exist
     board = _board(args.board, args.square_mm)
-    doc = calibrate_camera(list(args.inputs), args.plane, board, args.camera,
-                           plane_origin_mm=_origin(args.plane_origin_mm),
-                           plane_square_mm=args.plane_square_mm, force=args.force,
-                           quiet=args.quiet)
+    try:
+        doc = calibrate_camera(list(args.inputs), args.plane, board, args.camera,
+                               plane_origin_mm=_origin(args.plane_origin_mm),
+                               plane_square_mm=args.plane_square_mm, force=args.force,
+                               quiet=args.quiet)
+    except QualityError as exc:
+        raise InputError(f"{exc}; or accept it with --force") from None
     out = args.out or cfg.root / "calibration" / f"{args.camera}.json"
     with atomic_path(out) as tmp:
         tmp.write_text(json.dumps(doc, indent=1) + "\n")

@@ -54,6 +54,10 @@ class CalibrationError(InputError):
     """A calibration input or result that cannot be used (one line)."""
 
 
+class QualityError(CalibrationError):
+    """A calibration that fails a quality gate (it may still be accepted, forced)."""
+
+
 @dataclass(frozen=True)
 class Board:
     """A chessboard: ``cols`` x ``rows`` INNER corners, squares of ``square_mm``."""
@@ -382,7 +386,7 @@ def image_views(paths: list[Path], board: Board, quiet: bool = True):
             c = find_corners(gray, board)
             if c is None:
                 raise CalibrationError(f"{p}: no {board.cols}x{board.rows} chessboard found "
-                                       f"(inner corners; check --board)")
+                                       f"(check the board's inner-corner count)")
             views.append((p.name, c, sharpness(gray, c)))
             bar.update()
     return views, size
@@ -419,7 +423,8 @@ def video_views(path: Path, board: Board, candidates: int = 60, quiet: bool = Tr
         raise CalibrationError(f"{path}: the video decodes no frame")
     if not views:
         raise CalibrationError(f"{path}: no {board.cols}x{board.rows} chessboard in any of "
-                               f"the frames looked at: not a board video, or check --board")
+                               f"the frames looked at: not a board video, or check the "
+                               f"board's inner-corner count")
     return views, size
 
 
@@ -449,9 +454,8 @@ def calibrate_camera(inputs: list[Path], plane_image: Path, board: Board, camera
     intr = calibrate_intrinsics(views, board, size)
     problems = quality_problems(intr, len(views))
     if problems and not force:
-        raise CalibrationError(problems[0] + (f" (and {len(problems) - 1} more)"
-                                              if len(problems) > 1 else "")
-                               + "; or accept it with --force")
+        raise QualityError(problems[0] + (f" (and {len(problems) - 1} more)"
+                                          if len(problems) > 1 else ""))
     gray = read_image(plane_image)
     if (gray.shape[1], gray.shape[0]) != tuple(size):
         raise CalibrationError(f"{plane_image}: plane image is {gray.shape[1]} x "
