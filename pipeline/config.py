@@ -20,7 +20,7 @@ from typing import Any
 
 from pipeline.errors import ConfigError
 
-G0 = 9.80665  # standard gravity [m/s^2], used only to express loads in g
+from pipeline.constants import G0  # standard gravity [m/s^2]: loads in g (re-exported)
 
 
 @dataclass(frozen=True)

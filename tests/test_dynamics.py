@@ -157,8 +157,9 @@ def test_scalar_and_batch_right_hand_sides_agree(hydro):
     for i, e in enumerate(entries):
         p1, _ = make_params(body, e, hydro, PY)
         d1, _ = derivative(0.0, list(map(float, stn[:, i])), p1, PY)
-        assert np.allclose(d1, [float(np.asarray(v)[i]) if np.ndim(v) else v for v in dn],
-                           rtol=1e-12, atol=1e-12)
+        # one code on two back-ends: the same numbers exactly
+        assert [float(np.asarray(v)[i]) if np.ndim(v) else float(v) for v in dn] == \
+            list(map(float, d1))
 
 
 def test_table2_convention_mapping():
@@ -194,7 +195,7 @@ def test_table_mode_equals_strip_mode_at_full_immersion_without_rotation():
     # consistency oracle: the default table IS the strip model at full immersion and
     # zero pitch rate, so the two viscous options must give the same loads there
     # (between grid angles the table interpolates: compare on a grid angle)
-    from pipeline.model.dynamics import table_viscous_loads
+    from pipeline.model.coefficients import table_viscous_loads
     from pipeline.model.hydro import strip_viscous_loads
     body = Body(**PAPER)
     for alpha in (10.0, 30.0, -50.0):
@@ -209,7 +210,7 @@ def test_table_mode_equals_strip_mode_at_full_immersion_without_rotation():
 def test_table_loads_continuous_at_full_immersion():
     # erratum 11: Eqs. 17-18 jump when the tail goes under; the centroid-shift form
     # reaches the full-immersion moment continuously
-    from pipeline.model.dynamics import table_viscous_loads
+    from pipeline.model.coefficients import table_viscous_loads
     body = Body(**PAPER)
     e = EntryState.from_degrees(10.0, 60.0, 20.0, 0.0, nose_height_m=-10.0)
     p, st = make_params(body, e, HydroModel(viscous="table"), PY)
@@ -224,26 +225,26 @@ def test_table_loads_continuous_at_full_immersion():
     assert abs(half[2] - frac * full[2]) > 0.05 * abs(full[2])
 
 
-def test_batch_kernel_branches_agree_with_the_scalar_path():
-    # the batch right-hand side has shortcuts (every case nose down; no case at zero
-    # pitch rate); a batch with nose-up cases, a horizontal axis and zero rates takes
-    # the general branches, and every case must still equal the one-case path
-    # (tolerance: round-off, 1e-12 as above)
-    from pipeline.model.dynamics import BatchRHS
+def test_backends_agree_bit_for_bit_on_every_branch():
+    # the right-hand side is written once; on numpy arrays (N cases) and on floats
+    # (one case) it must evaluate the same expressions in the same order, hence the
+    # same numbers exactly. The cases take every branch: nose down and nose up, a
+    # horizontal axis, zero pitch rates, a strip normal velocity changing sign.
     body = Body(**PAPER)
     rng = np.random.default_rng(11)
     entries = [EntryState.from_degrees(rng.uniform(5, 30), th, rng.uniform(-30, 30), om,
                                        nose_height_m=rng.uniform(-2.5, 0.2))
                for th, om in ((60.0, 20.0), (-30.0, 0.0), (0.0, 10.0), (120.0, -40.0),
                               (200.0, 0.0), (45.0, 0.0))]
-    pn, stn = make_params(body, entries, HydroModel(), NP)
-    stn = np.array(stn)
-    for sub in (slice(None), slice(0, 1), slice(3, 4)):
-        st = np.ascontiguousarray(stn[:, sub])
-        p_sub, _ = make_params(body, entries[sub], HydroModel(), NP)
-        out = np.empty_like(st)
-        BatchRHS(p_sub, st.shape[1])(st, out)
-        for i, e in enumerate(entries[sub]):
-            p1, _ = make_params(body, e, HydroModel(), PY)
-            d1, _ = derivative(0.0, list(map(float, st[:, i])), p1, PY)
-            assert np.allclose(d1, out[:, i], rtol=1e-12, atol=1e-12), (sub, i)
+    for hydro in (HydroModel(), HydroModel(wetted="axial"), HydroModel(viscous="none")):
+        pn, stn = make_params(body, entries, hydro, NP)
+        stn = np.array(stn)
+        for sub in (slice(None), slice(0, 1), slice(3, 4)):
+            st = np.ascontiguousarray(stn[:, sub])
+            p_sub, _ = make_params(body, entries[sub], hydro, NP)
+            dn, _ = derivative(0.0, st, p_sub, NP)
+            for i, e in enumerate(entries[sub]):
+                p1, _ = make_params(body, e, hydro, PY)
+                d1, _ = derivative(0.0, list(map(float, st[:, i])), p1, PY)
+                assert [float(np.asarray(v)[i]) if np.ndim(v) else float(v) for v in dn] == \
+                    list(map(float, d1)), (hydro, sub, i)

@@ -6,9 +6,10 @@ from scipy.integrate import quad
 
 from pipeline.model._backend import NP, PY
 from pipeline.model.geometry import X_OGIVE_M, Shape, paper_radius
-from pipeline.model.hydro import (CoefficientTable, ImmersionTables, added_masses, buoyancy,
-                                  default_coefficient_table, munk_moment_coefficient,
-                                  strip_viscous_loads, wetted_area)
+from pipeline.model.coefficients import (CoefficientTable, default_coefficient_table,
+                                         munk_moment_coefficient)
+from pipeline.model.hydro import added_masses, buoyancy, strip_viscous_loads, wetted_area
+from pipeline.model.immersion import ImmersionTables
 
 SHAPE = Shape.paper()
 TABLES = ImmersionTables(SHAPE)

@@ -55,13 +55,30 @@ def test_batch_equals_single_runs():
             s = simulate(bodies[i], entries[i], t_end_s=0.08, dt_s=2e-4, hydro=hydro,
                          sensor_from_tail_m=1.9, record_every=5)
             assert np.array_equal(s.t_s, b.t_s)
-            for c in COLUMNS[1:]:
-                assert np.allclose(s[c], b[c][i], rtol=1e-9, atol=1e-9), c
+            for c in COLUMNS[1:]:                     # one code: identical numbers
+                assert np.array_equal(s[c], b[c][i]), c
             for k, v in s.events.items():
-                assert (math.isnan(v) and math.isnan(b.events[k][i])) or \
-                    v == pytest.approx(b.events[k][i], abs=1e-9), k
+                assert np.array_equal(v, b.events[k][i], equal_nan=True), k
             c = b.case(i)
-            assert np.allclose(c["theta_deg"], s["theta_deg"], atol=1e-9)
+            assert np.array_equal(c["theta_deg"], s["theta_deg"])
+
+
+@pytest.mark.parametrize("hydro", [HydroModel(), HydroModel(wetted="axial"),
+                                   HydroModel(viscous="table"), HydroModel(viscous="none")])
+def test_batch_of_one_is_the_single_run(hydro):
+    # one RK4 loop, one right-hand side: a batch of one case and the single run are
+    # the same arithmetic on numpy arrays and on floats, so every column and every
+    # event time is identical, bit for bit
+    e = EntryState.from_degrees(20.0, 60.0, 12.0, -30.0, nose_height_m=0.3)
+    s = simulate(BODY, e, t_end_s=0.12, dt_s=1e-4, hydro=hydro, sensor_from_tail_m=1.63)
+    b = simulate_batch(BODY, [e], t_end_s=0.12, dt_s=1e-4, hydro=hydro,
+                       sensor_from_tail_m=1.63)
+    assert np.array_equal(s.t_s, b.t_s)
+    for c in s.columns:
+        assert np.array_equal(s[c], b[c][0]), c
+    for k, v in s.events.items():
+        assert np.array_equal(v, b.events[k][0], equal_nan=True), k
+    assert 0.0 < s.events["t_contact_s"] < 0.12                # the contact did happen
 
 
 def test_contact_time_of_a_drop():

@@ -21,14 +21,16 @@ COLUMNS                                   the sim.csv column order
 Shape, paper_radius                       the contour R(x) (Eq. 1)
 CoefficientTable, default_coefficient_table   viscous tables (Eqs. 15-18)
 aero_to_slope, slope_to_aero, table2_in_slope_convention   Table 2 convention map
-G0 = 9.80665                              loads are reported in g
+G0 = 9.80665 (pipeline.constants)          loads are reported in g
 """
 
+from pipeline.constants import G0
+from pipeline.model.bodies import Body, EntryState, HydroModel
+from pipeline.model.coefficients import CoefficientTable, default_coefficient_table
 from pipeline.model.conventions import (aero_to_slope, slope_to_aero,
                                         table2_in_slope_convention)
-from pipeline.model.dynamics import G0, Body, EntryState, HydroModel
 from pipeline.model.geometry import Shape, paper_radius, uniform_mass_properties
-from pipeline.model.hydro import (CoefficientTable, ImmersionTables, default_coefficient_table)
+from pipeline.model.immersion import ImmersionTables
 from pipeline.model.integrate import (COLUMNS, EVENTS, BatchResult, SimResult, simulate,
                                       simulate_batch)
 

@@ -1,10 +1,16 @@
 """Two array back-ends for the same physics code.
 
-The right-hand side of the dynamics is written once, against a small
-namespace of operations, and runs either on numpy arrays of N cases at once
-(:data:`NP`, the batch path) or on Python floats (:data:`PY`, the fast path of
-a single case: numpy's per-call overhead dominates for N = 1). Tests check
-that both give the same numbers.
+The right-hand side of the dynamics, the loads and the integrator are written
+once, against the small namespace of operations below, and run either on
+numpy arrays of N cases at once (:data:`NP`, the batch) or on Python floats
+(:data:`PY`, one case: numpy's per-call overhead would dominate for N = 1).
+Both evaluate the same expressions in the same order, so one case gives the
+same numbers either way (tested bit for bit).
+
+"Cases" are the elements of the arrays (NP) or the one case (PY): a
+*selection* of cases is a boolean mask (NP) or ``True`` (PY, the case
+itself); :meth:`sub` takes the selected cases of a value, :meth:`put` writes
+values back into them.
 """
 
 from __future__ import annotations
@@ -13,9 +19,12 @@ import math
 
 import numpy as np
 
+_CASE0 = np.zeros(1, np.intp)             # the index of the one case of the PY back-end
+
 
 class _Numpy:
     name = "numpy"
+    batch = True
     sin = staticmethod(np.sin)
     cos = staticmethod(np.cos)
     sqrt = staticmethod(np.sqrt)
@@ -29,6 +38,11 @@ class _Numpy:
     @staticmethod
     def clip(x, lo, hi):
         return np.minimum(np.maximum(x, lo), hi)
+
+    @staticmethod
+    def inside(x, lo, hi):
+        """lo < x < hi, elementwise."""
+        return (x > lo) & (x < hi)
 
     @staticmethod
     def integrals(tables, x):
@@ -51,6 +65,59 @@ class _Numpy:
     def all_positive(x) -> bool:
         return bool(np.all(x > 0))
 
+    @staticmethod
+    def first_bad(x) -> int:
+        """Index of the first NaN of x, else of its smallest value (the case
+        that made a check fail)."""
+        nan = np.isnan(x)
+        return int(np.argmax(nan)) if nan.any() else int(np.argmin(x))
+
+    @staticmethod
+    def first_non_finite(rows):
+        """Index of the first case with a NaN or inf in any row, or None."""
+        if math.isfinite(float(np.sum(rows))):
+            return None
+        return int(np.argmin(np.isfinite(np.asarray(rows)).all(axis=0)))
+
+    # selections of cases
+    @staticmethod
+    def cases_where(lo, x, hi):
+        """The cases with lo < x < hi, or None when there are none."""
+        m = x > lo
+        m &= x < hi
+        return m if m.any() else None
+
+    @staticmethod
+    def sub(x, sel):
+        return x if np.ndim(x) == 0 or np.ndim(sel) == 0 else x[sel]
+
+    @staticmethod
+    def sub_rows(f, sel):
+        return f if np.ndim(sel) == 0 else f[:, sel]
+
+    @staticmethod
+    def put(x, sel, v):
+        if np.ndim(sel) == 0:                 # one case given as 0-d arrays
+            return v
+        x[sel] = v
+        return x
+
+    @staticmethod
+    def crossed(prev, cur, pending):
+        """Indices of the pending cases whose event function crossed 0 upwards
+        (prev < 0 <= cur), or None."""
+        m = cur >= 0
+        m &= pending
+        if not m.any():
+            return None
+        m &= prev < 0
+        idx = np.flatnonzero(m)
+        return idx if idx.size else None
+
+    @staticmethod
+    def take(x, idx):
+        return x if np.ndim(x) == 0 else x[idx]
+
 
 def _where(c, a, b):
     return a if c else b
@@ -64,8 +131,13 @@ def _sign(x):
     return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
 
 
+def _identity(x, sel):
+    return x
+
+
 class _Python:
     name = "python"
+    batch = False
     sin = staticmethod(math.sin)
     cos = staticmethod(math.cos)
     sqrt = staticmethod(math.sqrt)
@@ -76,6 +148,13 @@ class _Python:
     clip = staticmethod(_clip)
     minimum = staticmethod(min)
     maximum = staticmethod(max)
+    sub = staticmethod(_identity)
+    sub_rows = staticmethod(_identity)
+    take = staticmethod(_identity)
+
+    @staticmethod
+    def inside(x, lo, hi):
+        return lo < x < hi
 
     @staticmethod
     def integrals(tables, x):
@@ -92,6 +171,26 @@ class _Python:
     @staticmethod
     def all_positive(x) -> bool:
         return x > 0
+
+    @staticmethod
+    def first_bad(x) -> int:
+        return 0
+
+    @staticmethod
+    def first_non_finite(rows):
+        return None if math.isfinite(sum(rows)) else 0
+
+    @staticmethod
+    def cases_where(lo, x, hi):
+        return True if lo < x < hi else None
+
+    @staticmethod
+    def put(x, sel, v):
+        return v
+
+    @staticmethod
+    def crossed(prev, cur, pending):
+        return _CASE0 if cur >= 0 > prev and pending[0] else None
 
 
 NP = _Numpy()

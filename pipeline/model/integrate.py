@@ -1,9 +1,10 @@
 """Classic fourth-order Runge-Kutta with a fixed step, for one case or N at once.
 
-:func:`simulate` runs one case on Python floats (fast path); :func:`simulate_batch`
-runs N cases as numpy arrays with a leading case axis. Both use the same
-right-hand side (:func:`pipeline.model.dynamics.derivative`) and the same
-events, tracked per case:
+:func:`simulate` runs one case on Python floats; :func:`simulate_batch` runs N
+cases as numpy arrays. Both are the same loop (``_run``: RK4, the event
+search, the records) over the same right-hand side
+(:func:`pipeline.model.dynamics.derivative`), on the two back-ends of
+:mod:`pipeline.model._backend`. The events, tracked per case:
 
 - ``t_contact_s``: first contact, the nose tip reaches the free surface;
 - ``t_full_s``: full immersion, the wetted length reaches the body length;
@@ -33,8 +34,8 @@ import numpy as np
 
 from pipeline.errors import ModelError
 from pipeline.model._backend import NP, PY
-from pipeline.model.dynamics import (G0, BatchRHS, Body, EntryState, HydroModel, derivative,
-                                     make_params, specific_force_g)
+from pipeline.model.dynamics import (Body, EntryState, HydroModel, derivative, make_params,
+                                     specific_force_g)
 
 COLUMNS = ("t_s", "x_m", "y_m", "theta_deg", "alpha_deg", "omega_degs", "u_ms", "w_ms",
            "immersed_m", "axial_g", "radial_g")
@@ -112,14 +113,6 @@ class BatchResult:
         for k, v in self.columns.items():
             cols[k] = v[i].copy()
         return SimResult(cols, {k: float(v[i]) for k, v in self.events.items()}, dict(self.meta))
-
-
-def _records(state, deriv, aux, p, sensor_xi, xp):
-    x, y, th, u, w, om, xa = state
-    ax, ay = specific_force_g(state, deriv, p, sensor_xi, xp)
-    c, s = xp.cos(th), xp.sin(th)
-    return (x, y, th, xp.atan2(w, u), om, u, w, aux[0], ax, ay,
-            u * c + w * s, -(-u * s + w * c), aux[1])
 
 
 def _overturn_limits(hydro):
@@ -201,7 +194,8 @@ def _crossing_in_step(f0, f1, d0, d1, h):
         c3 = 2.0 * (f0 - f1) + m0 + m1
         lo, hi = np.zeros_like(lin), np.ones_like(lin)
         z = lin.copy()
-        for _ in range(30):
+        frozen = np.zeros(z.shape, bool)          # converged: kept, so that each root
+        for _ in range(30):                       # does not depend on the others
             pz = f0 + z * (m0 + z * (c2 + z * c3))
             neg = pz < 0.0
             lo = np.where(neg, z, lo)
@@ -211,8 +205,9 @@ def _crossing_in_step(f0, f1, d0, d1, h):
             bad = ~((zn > lo) & (zn < hi))
             zn = np.where(bad, 0.5 * (lo + hi), zn)
             done = np.abs(zn - z) <= 1e-14
-            z = zn
-            if done.all():
+            z = np.where(frozen, z, zn)
+            frozen |= done
+            if frozen.all():
                 break
         scale = np.abs(f0) + np.abs(f1)
         pz = f0 + z * (m0 + z * (c2 + z * c3))
@@ -228,6 +223,89 @@ def _fail(t, case, state, why):
     names = ", ".join(f"{n}={float(v):.6g}" for n, v in zip(_STATE_NAMES, state))
     where = "" if case is None else f" case {case}"
     raise ModelError(f"integration failed at t = {t:.6g} s{where}: {why} ({names})")
+
+
+def _rows_of(rows, idx, xp):
+    return [xp.take(v, idx) for v in rows]
+
+
+def _run(p, st, n: int, h: float, record_every: int, lim, xp):
+    """Classic RK4 at the fixed step h, with the events tracked at every step.
+
+    One loop for both back-ends: ``st`` is 7 floats (PY) or 7 (N,) arrays (NP).
+    Returns (times (n_rec,), records (n_rec, 11, N): x, y, theta, u, w, omega,
+    du, dw, domega, wetted-from, wetted length; events (3, N); overturn
+    direction (N,); end time).
+    """
+    def f(tt, s_):
+        try:
+            return derivative(tt, s_, p, xp)
+        except (ZeroDivisionError, FloatingPointError, ValueError, OverflowError) as exc:
+            bad = int(exc.args[1]) if len(exc.args) > 1 else 0
+            _fail(tt, bad if xp.batch else None, _rows_of(s_, bad, xp), _why(exc))
+
+    h2, h6 = 0.5 * h, h / 6.0
+    t = 0.0
+    k1, aux = f(t, st)
+    prev, way0 = _event_values(st, aux, p, xp, lim)
+    ncase = np.size(st[0])
+    ev = np.full((3, ncase), np.nan)
+    for i in range(3):
+        ev[i][np.atleast_1d(prev[i]) >= 0] = 0.0
+    way = np.where(np.atleast_1d(prev[2]) >= 0, way0, np.nan)
+    pending = np.isnan(ev)
+    times, recs, hits = [], [], []
+    for step in range(n + 1):
+        if step % record_every == 0 or step == n:
+            times.append(t)
+            recs.append((*st[:6], k1[3], k1[4], k1[5], aux[1], aux[0]))
+        if step == n:
+            break
+        k2 = f(t + h2, [a + h2 * b for a, b in zip(st, k1)])[0]
+        k3 = f(t + h2, [a + h2 * b for a, b in zip(st, k2)])[0]
+        k4 = f(t + h, [a + h * b for a, b in zip(st, k3)])[0]
+        new = [a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(st, k1, k2, k3, k4)]
+        t = (step + 1) * h
+        bad = xp.first_non_finite(new)
+        if bad is not None:
+            _fail(t, bad if xp.batch else None, _rows_of(new, bad, xp), "non-finite state")
+        k1_new, aux = f(t, new)
+        cur, way_c = _event_values(new, aux, p, xp, lim)
+        for i in range(3):
+            idx = xp.crossed(prev[i], cur[i], pending[i])
+            if idx is None:
+                continue
+            x_cg = xp.take(p.x_cg, idx)
+            d0 = _event_rates(_rows_of(st, idx, xp), _rows_of(k1, idx, xp), p.length_m, x_cg,
+                              lim, p.hydro.wetted)[i]
+            d1 = _event_rates(_rows_of(new, idx, xp), _rows_of(k1_new, idx, xp), p.length_m,
+                              x_cg, lim, p.hydro.wetted)[i]
+            hits.append((i, idx, t - h, xp.take(prev[i], idx), xp.take(cur[i], idx), d0, d1))
+            pending[i, idx] = False
+            if i == 2:
+                way[idx] = xp.take(way_c, idx)
+        st, k1, prev = new, k1_new, cur
+    if hits:
+        i_all = np.concatenate([np.full(x[1].size, x[0]) for x in hits])
+        c_all = np.concatenate([x[1] for x in hits])
+        t0 = np.concatenate([np.full(x[1].size, x[2]) for x in hits])
+        parts = [np.concatenate([np.atleast_1d(x[q]) for x in hits]) for q in (3, 4, 5, 6)]
+        ev[i_all, c_all] = t0 + _crossing_in_step(*parts, h)
+    rec = np.array(recs, float).reshape(len(recs), 11, ncase)
+    return np.array(times), rec, ev, way, t
+
+
+def _columns(rec, p, sensor_xi):
+    """The output columns, (N, n_records) each, from the records (n_records, 11, N)."""
+    x, y, th, u, w, om, du, dw, dom, a, wet = (rec[:, q] for q in range(11))
+    s, c = np.sin(th), np.cos(th)
+    ax, ay = specific_force_g((x, y, th, u, w, om, None), (None, None, None, du, dw, dom, None),
+                              p, sensor_xi, NP)
+    rows = {"x_m": x, "y_m": y, "theta_deg": np.degrees(th),
+            "alpha_deg": np.degrees(np.arctan2(w, u)), "omega_degs": np.degrees(om),
+            "u_ms": u, "w_ms": w, "immersed_m": wet, "axial_g": ax, "radial_g": ay,
+            "vx_ms": u * c + w * s, "vy_ms": -(-u * s + w * c), "wetted_from_m": a}
+    return {name: np.ascontiguousarray(v.T) for name, v in rows.items()}
 
 
 def simulate(body: Body, entry: EntryState, t_end_s: float = 0.15, dt_s: float = 1e-4,
@@ -249,76 +327,20 @@ def simulate(body: Body, entry: EntryState, t_end_s: float = 0.15, dt_s: float =
 
     Returns
     -------
-    SimResult with the sim.csv columns (``to_frame()``) and the events.
+    SimResult with the sim.csv columns (``to_frame()``) and the events. The
+    same code as :func:`simulate_batch`, on Python floats.
     """
     hydro = hydro or HydroModel()
     n = _check_dt(t_end_s, dt_s, record_every)
     p, st = make_params(body, entry, hydro, xp=PY)
     sensor_xi = (body.cg_from_tail_m if sensor_from_tail_m is None
                  else float(sensor_from_tail_m)) - body.cg_from_tail_m
-    lim = _overturn_limits(hydro)
-    way = math.nan
-    recs = []
-    times = []
-    ev = [math.nan, math.nan, math.nan]
     h = float(dt_s)
-    t = 0.0
-    f = derivative
-    try:
-        k1, aux = f(t, st, p, PY)
-    except (ZeroDivisionError, FloatingPointError, ValueError, OverflowError) as exc:
-        _fail(t, None, st, _why(exc))
-    prev, w0 = _event_values(st, aux, p, PY, lim)
-    for i, v in enumerate(prev):
-        if v >= 0:
-            ev[i] = 0.0
-    if prev[2] >= 0:
-        way = w0
-    for step in range(n + 1):
-        if step % record_every == 0 or step == n:
-            times.append(t)
-            recs.append(_records(st, k1, aux, p, sensor_xi, PY))
-        if step == n:
-            break
-        try:
-            s2 = [a + 0.5 * h * b for a, b in zip(st, k1)]
-            k2 = f(t + 0.5 * h, s2, p, PY)[0]
-            s3 = [a + 0.5 * h * b for a, b in zip(st, k2)]
-            k3 = f(t + 0.5 * h, s3, p, PY)[0]
-            s4 = [a + h * b for a, b in zip(st, k3)]
-            k4 = f(t + h, s4, p, PY)[0]
-            st_prev = st
-            st = [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
-                  for a, b, c, d, e in zip(st, k1, k2, k3, k4)]
-            t = (step + 1) * h
-            if not math.isfinite(sum(st)):                # NaN or inf in any component
-                _fail(t, None, st, "non-finite state")
-            k1_prev = k1
-            k1, aux = f(t, st, p, PY)
-        except (ZeroDivisionError, FloatingPointError, ValueError, OverflowError) as exc:
-            _fail(t, None, st, _why(exc))
-        cur, wc = _event_values(st, aux, p, PY, lim)
-        for i in range(3):
-            if math.isnan(ev[i]) and cur[i] >= 0 > prev[i]:
-                r0 = _event_rates(st_prev, k1_prev, p.length_m, p.x_cg, lim, hydro.wetted)
-                r1 = _event_rates(st, k1, p.length_m, p.x_cg, lim, hydro.wetted)
-                ev[i] = (t - h) + float(_crossing_in_step(prev[i], cur[i], r0[i], r1[i], h)[0])
-                if i == 2:
-                    way = wc
-        prev = cur
-    arr = np.array(recs, float).T
-    cols = {"t_s": np.array(times)}
-    names = ("x_m", "y_m", "theta", "alpha", "omega", "u_ms", "w_ms", "immersed_m",
-             "axial_g", "radial_g", "vx_ms", "vy_ms", "wetted_from_m")
-    for name, row in zip(names, arr):
-        if name in ("theta", "alpha"):
-            cols[name + "_deg"] = np.degrees(row)
-        elif name == "omega":
-            cols["omega_degs"] = np.degrees(row)
-        else:
-            cols[name] = row
-    events = {k: float(v) for k, v in zip(EVENTS, ev + [t])}
-    events["overturn_dir"] = float(way)
+    times, rec, ev, way, t = _run(p, st, n, h, record_every, _overturn_limits(hydro), PY)
+    cols = {"t_s": times}
+    cols.update((k, v[0]) for k, v in _columns(rec, p, sensor_xi).items())
+    events = {k: float(v) for k, v in zip(EVENTS, [*ev[:, 0], t])}
+    events["overturn_dir"] = float(way[0])
     meta = {"dt_s": h, "t_end_s": t, "wetted": hydro.wetted, "viscous": hydro.viscous,
             "y_surface_m": p.y_surface, "events_in_step": True}
     return SimResult(cols, events, meta)
@@ -340,176 +362,27 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
     Returns
     -------
     BatchResult: ``columns[name]`` of shape (N, n_records), ``t_s`` (n_records,),
-    ``events[name]`` of shape (N,). Case i equals ``simulate`` of case i to
-    round-off (tests check 1e-9).
+    ``events[name]`` of shape (N,). The same code as :func:`simulate` on numpy
+    arrays: case i equals ``simulate`` of case i (tested bit for bit).
     """
     hydro = hydro or HydroModel()
     entries = list(entries)
     if not entries:
         raise ValueError("simulate_batch needs at least one entry state")
     n = _check_dt(t_end_s, dt_s, record_every)
-    p, st0 = make_params(bodies, entries, hydro, xp=NP)
+    p, st = make_params(bodies, entries, hydro, xp=NP)
     ncase = len(entries)
     if sensor_from_tail_m is None:
         sensor_xi = np.zeros(ncase)
     else:
         sensor_xi = np.broadcast_to(np.asarray(sensor_from_tail_m, float), (ncase,)) - p.x_cg
-    lim = _overturn_limits(hydro)
     h = float(dt_s)
-    h2, h6 = 0.5 * h, h / 6.0
-    n_rec = len(range(0, n + 1, record_every)) + (0 if n % record_every == 0 else 1)
-    # per record: x, y, theta, u, w, omega, du, dw, domega, wetted-from, wetted length;
-    # the output columns are derived from these once at the end
-    rec = np.empty((n_rec, 11, ncase))
-    times = np.empty(n_rec)
-    ev = np.full((3, ncase), np.nan)
-    way = np.full(ncase, np.nan)
-    rhs = BatchRHS(p, ncase)
-    st = np.array(st0, float)                                  # (7, N)
-    st_new = np.empty_like(st)
-    stage = np.empty_like(st)
-    acc = np.empty_like(st)
-    k1, k2, k3, k4 = (np.empty_like(st) for _ in range(4))
-    k1_new = np.empty_like(st)
-    t = 0.0
-
-    def f(tt, s_, out):
-        try:
-            return rhs(s_, out)                                # (errstate set around the loop)
-        except (ZeroDivisionError, FloatingPointError) as exc:
-            bad = int(exc.args[1]) if len(exc.args) > 1 else 0
-            _fail(tt, bad, s_[:, bad], _why(exc))
-
-    # event functions (see _event_values), evaluated in place every step
-    xcg = rhs.xcg
-    lever = p.length_m - xcg
-    ys = rhs.ys
-    axial = hydro.wetted == "axial"
-
-    def events_into(state, aux, out, tmp):
-        y, th = state[1], state[2]
-        sn = aux[3]
-        np.multiply(lever, sn, out=tmp)
-        np.subtract(y, tmp, out=tmp)                           # y_nose
-        np.subtract(ys, tmp, out=out[0])
-        if axial:
-            np.subtract(state[6], p.length_m, out=out[1])
-        else:
-            yt = xcg * sn
-            yt += y                                            # y_tail
-            np.maximum(yt, tmp, out=yt)
-            np.subtract(ys, yt, out=out[1])
-        if lim[0] == "alpha":
-            np.abs(np.arctan2(state[4], state[3]), out=out[2])
-            out[2] -= lim[1]
-        else:
-            np.subtract(th, lim[2], out=out[2])
-            np.subtract(lim[1], th, out=tmp)
-            np.maximum(out[2], tmp, out=out[2])
-
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        prev = np.empty((3, ncase))
-        cur = np.empty((3, ncase))
-        tmp = np.empty(ncase)
-        aux = f(t, st, k1)
-        events_into(st, aux, prev, tmp)
-        ev[prev >= 0] = 0.0
-        if (prev[2] >= 0).any():
-            _, w0 = _event_values(st, aux, p, NP, lim)
-            way = np.where(prev[2] >= 0, w0, np.nan)
-        pending = np.isnan(ev)
-        hits = []                              # (event, cases, t0, f0, f1, d0, d1) per hit step
-        j = 0
-        for step in range(n + 1):
-            if step % record_every == 0 or step == n:
-                times[j] = t
-                r = rec[j]
-                r[0:6] = st[0:6]
-                r[6:9] = k1[3:6]
-                r[9] = aux[1]
-                r[10] = aux[0]
-                j += 1
-            if step == n:
-                break
-            np.multiply(k1, h2, out=stage)
-            stage += st
-            f(t + h2, stage, k2)
-            np.multiply(k2, h2, out=stage)
-            stage += st
-            f(t + h2, stage, k3)
-            np.multiply(k3, h, out=stage)
-            stage += st
-            f(t + h, stage, k4)
-            # st + h/6 (k1 + 2 k2 + 2 k3 + k4), summed in that order
-            np.multiply(k2, 2.0, out=acc)
-            acc += k1
-            np.multiply(k3, 2.0, out=stage)
-            acc += stage
-            acc += k4
-            acc *= h6
-            np.add(st, acc, out=st_new)
-            t = (step + 1) * h
-            if not math.isfinite(float(st_new.sum())):
-                finite = np.isfinite(st_new).all(axis=0)
-                bad = int(np.argmin(finite))
-                _fail(t, bad, st_new[:, bad], "non-finite state")
-            aux = f(t, st_new, k1_new)
-            events_into(st_new, aux, cur, tmp)
-            hit = cur >= 0
-            hit &= pending
-            if hit.any():
-                hit &= prev < 0
-                for i in np.flatnonzero(hit.any(axis=1)):
-                    idx = np.flatnonzero(hit[i])
-                    if idx.size == 0:
-                        continue
-                    d0 = _event_rates(st[:, idx], k1[:, idx], p.length_m, xcg[idx], lim,
-                                      hydro.wetted)[i]
-                    d1 = _event_rates(st_new[:, idx], k1_new[:, idx], p.length_m, xcg[idx], lim,
-                                      hydro.wetted)[i]
-                    hits.append((i, idx, t - h, prev[i, idx], cur[i, idx], d0, d1))
-                    pending[i, idx] = False
-                    ev[i, idx] = t                                 # refined below
-                    if i == 2:
-                        _, wc = _event_values(st_new[:, idx], [a[idx] for a in aux[:2]],
-                                              _subset_params(p, idx), NP, lim)
-                        way[idx] = wc
-            st, st_new = st_new, st
-            k1, k1_new = k1_new, k1
-            prev, cur = cur, prev
-    if hits:
-        i_all = np.concatenate([np.full(x[1].size, x[0]) for x in hits])
-        c_all = np.concatenate([x[1] for x in hits])
-        t0 = np.concatenate([np.full(x[1].size, x[2]) for x in hits])
-        parts = [np.concatenate([x[q] for x in hits]) for q in (3, 4, 5, 6)]
-        ev[i_all, c_all] = t0 + _crossing_in_step(*parts, h)
-    cols = _batch_columns(rec, p, sensor_xi)
+        times, rec, ev, way, t = _run(p, list(st), n, h, record_every, _overturn_limits(hydro),
+                                      NP)
     events = {k_: ev[i].copy() for i, k_ in enumerate(EVENTS[:3])}
     events["t_end_s"] = np.full(ncase, t)
     events["overturn_dir"] = way
     meta = {"dt_s": h, "t_end_s": t, "wetted": hydro.wetted, "viscous": hydro.viscous,
             "y_surface_m": np.asarray(p.y_surface), "events_in_step": True}
-    return BatchResult(times, cols, events, meta)
-
-
-def _subset_params(p, idx):
-    """The per-case numbers :func:`_event_values` needs, for the cases idx."""
-    from dataclasses import replace as _replace
-
-    return _replace(p, x_cg=np.asarray(p.x_cg)[idx], y_surface=np.asarray(p.y_surface)[idx],
-                    m=np.asarray(p.m)[idx], j=np.asarray(p.j)[idx],
-                    rho=np.asarray(p.rho)[idx], g=np.asarray(p.g)[idx])
-
-
-def _batch_columns(rec, p, sensor_xi):
-    """The output columns, (N, n_records) each, from the records (n_records, 11, N)."""
-    x, y, th, u, w, om, du, dw, dom, a, wet = (rec[:, q] for q in range(11))
-    s, c = np.sin(th), np.cos(th)
-    # specific_force_g, on all records at once
-    ax = (du + om * w - om * om * sensor_xi - p.g * s) / G0
-    ay = (dw - om * u - dom * sensor_xi + p.g * c) / G0
-    rows = {"x_m": x, "y_m": y, "theta_deg": np.degrees(th),
-            "alpha_deg": np.degrees(np.arctan2(w, u)), "omega_degs": np.degrees(om),
-            "u_ms": u, "w_ms": w, "immersed_m": wet, "axial_g": ax, "radial_g": ay,
-            "vx_ms": u * c + w * s, "vy_ms": -(-u * s + w * c), "wetted_from_m": a}
-    return {name: np.ascontiguousarray(v.T) for name, v in rows.items()}
+    return BatchResult(times, _columns(rec, p, sensor_xi), events, meta)
