@@ -45,6 +45,25 @@ class _Numpy:
         return (x > lo) & (x < hi)
 
     @staticmethod
+    def choose(c, a, b):
+        """``where(c, a, b)`` for a tuple of values a and b, but a (or b) itself
+        when c holds for every case (or none): a value shared by all cases
+        stays a number, and the operations that use it stay cheap (the same
+        values either way)."""
+        if c.all():
+            return a
+        if not c.any():
+            return b
+        return tuple(np.where(c, x, y) for x, y in zip(a, b))
+
+    @staticmethod
+    def away_from_zero(x, tiny):
+        """x, with values within tiny of 0 moved to +-tiny (a safe divisor)."""
+        if float(np.abs(x).min()) > tiny:
+            return x
+        return np.where(np.abs(x) > tiny, x, np.where(x < 0, -tiny, tiny))
+
+    @staticmethod
     def integrals(tables, x):
         """Cumulative immersion integrals at x, indexable by quantity first."""
         x = np.asarray(x, float)
@@ -54,8 +73,19 @@ class _Numpy:
 
     @staticmethod
     def integrals_r2(tables, x):
-        """(integrals at x, R(x)^2) for a 1-D array x."""
+        """(integrals at x, R(x)^2) for a 1-D array x, or a number shared by all cases."""
+        if np.ndim(x) == 0:
+            return tables.eval_scalar_r2(float(x))
         return tables.eval_rows(np.asarray(x, float), with_r2=True)
+
+    @staticmethod
+    def integrals_r1(tables, x):
+        """The rows int R x^k (Q_R1_0..Q_R1_3) of :meth:`integrals` at a 1-D
+        array x (the other rows are left undefined); all rows for other shapes."""
+        x = np.asarray(x, float)
+        if x.ndim != 1:
+            return _Numpy.integrals(tables, x)
+        return tables.eval_rows(x, r1_only=True)
 
     @staticmethod
     def lookup(table, speed, alpha):
@@ -93,7 +123,9 @@ class _Numpy:
 
     @staticmethod
     def sub_rows(f, sel):
-        return f if np.ndim(sel) == 0 else f[:, sel]
+        """The selected cases of integrals f (rows of arrays, or of numbers
+        shared by all cases)."""
+        return f if np.ndim(sel) == 0 or isinstance(f, list) else f[:, sel]
 
     @staticmethod
     def put(x, sel, v):
@@ -145,6 +177,7 @@ class _Python:
     abs = staticmethod(abs)
     sign = staticmethod(_sign)
     where = staticmethod(_where)
+    choose = staticmethod(_where)
     clip = staticmethod(_clip)
     minimum = staticmethod(min)
     maximum = staticmethod(max)
@@ -157,12 +190,20 @@ class _Python:
         return lo < x < hi
 
     @staticmethod
+    def away_from_zero(x, tiny):
+        if abs(x) > tiny:
+            return x
+        return -tiny if x < 0 else tiny
+
+    @staticmethod
     def integrals(tables, x):
         return tables.eval_scalar(x)
 
+    integrals_r1 = integrals
+
     @staticmethod
     def integrals_r2(tables, x):
-        return tables.eval_scalar(x), tables.section_r2_scalar(x)
+        return tables.eval_scalar_r2(x)
 
     @staticmethod
     def lookup(table, speed, alpha):

@@ -147,14 +147,13 @@ def wetted_interval(state, p: Params, xp=NP, sin_th=None, cos_th=None, dy=None):
     c = xp.cos(th) if cos_th is None else cos_th
     if dy is None:
         dy = -u * s + w * c
-    tiny = 1e-9
-    s = xp.where(xp.abs(s) > tiny, s, xp.where(s < 0, -tiny, tiny))
+    s = xp.away_from_zero(s, 1e-9)
     xc = p.x_cg + (y - p.y_surface) / s
     rate = xp.where(xp.inside(xc, 0.0, L), (dy - (xc - p.x_cg) * c * om) / s, 0.0)
     xc = xp.clip(xc, 0.0, L)
     down = s > 0                                   # sin theta = 0 counts as nose down
-    return (xp.where(down, xc, 0.0), xp.where(down, L, xc),
-            xp.where(down, rate, 0.0), xp.where(down, 0.0, rate))
+    # (choose: with every case nose down, b = L and db/dt = 0 stay numbers)
+    return xp.choose(down, (xc, L, rate, 0.0), (0.0, xc, 0.0, rate))
 
 
 def _xa_rate(state, p: Params, xp=NP):
@@ -290,8 +289,11 @@ def make_params(bodies, entries, hydro: HydroModel, xp=NP):
     f = tables.total
     xi_c_full = [float(f[Q_R1_0 + 1] / f[Q_R1_0]) - bd.cg_from_tail_m for bd in bodies]
 
-    def col(vals):
-        return vals[0] if single else np.asarray(vals, float)
+    def col(vals, per_case=False):
+        # a number shared by every case stays a float: fewer array operations, same values
+        if single or (not per_case and all(v == vals[0] for v in vals)):
+            return float(vals[0])
+        return np.asarray(vals, float)
 
     p = Params(
         m=col([bd.mass_kg for bd in bodies]),
@@ -299,7 +301,7 @@ def make_params(bodies, entries, hydro: HydroModel, xp=NP):
         x_cg=col([bd.cg_from_tail_m for bd in bodies]),
         rho=col([bd.water_density_kgm3 for bd in bodies]),
         g=col([bd.g_ms2 for bd in bodies]),
-        y_surface=col(ys),
+        y_surface=col(ys, per_case=True),
         length_m=float(length),
         tables=tables,
         hydro=hydro,

@@ -186,7 +186,7 @@ def strip_viscous_loads(tables: ImmersionTables, a, b, x_cg, u, w, omega, rho_kg
         sub = xp.sub
         ks = [sub(q, split) for q in k]
         s0s, rs, xs, cs = sub(s0, split), sub(r, split), sub(x_cg, split), sub(c, split)
-        fc = xp.integrals(tables, cs)
+        fc = xp.integrals_r1(tables, cs)
         fa_s, fb_s = xp.sub_rows(fa, split), xp.sub_rows(fb, split)
         lo0, lo1 = _crossflow_piece(ks, s0s, rs, xs, sub(a, split), cs, fa_s, fc, xp)
         hi0, hi1 = _crossflow_piece(ks, s0s, rs, xs, cs, sub(b, split), fc, fb_s, xp)

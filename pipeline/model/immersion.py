@@ -110,6 +110,8 @@ class ImmersionTables:
         self.lateral_integral = float(self.total[Q_R1_0])   # int_0^L R dx [m^2]
         self.max_radius_m = float(shape.max_radius_m)
         self._n = x.size - 1
+        self._zeros_list = [0.0] * 7
+        self._r2_end_scalars = (self.section_r2_scalar(0.0), self.section_r2_scalar(self.length_m))
         # batch path: coefficients as rows (28, n) and a uniform look-up grid
         # that maps a station to its panel without a bisection
         self._coef_rows = np.ascontiguousarray(coef.reshape(x.size - 1, 28).T)
@@ -225,23 +227,29 @@ class ImmersionTables:
         return i, x - self._nodes_list[i]
 
     def eval_scalar(self, x: float) -> list[float]:
+        """:meth:`eval` for one station on Python floats (the one-case path)."""
+        return self.eval_scalar_r2(x)[0]
+
+    def eval_scalar_r2(self, x: float) -> tuple[list[float], float]:
+        """(:meth:`eval_scalar`, :meth:`section_r2_scalar`) at x with one panel
+        search (the same numbers)."""
         if x <= 0.0:
-            return [0.0] * 7
+            return self._zeros_list, self._r2_end_scalars[0]
         if x >= self.length_m:
-            return self._total_list
+            return self._total_list, self._r2_end_scalars[1]
         i = bisect.bisect_right(self._nodes_list, x) - 1
         if i >= self._n:                                  # only a NaN station gets here
-            return [math.nan] * 7
+            return [math.nan] * 7, math.nan
         t = x - self._nodes_list[i]
         c0, c1, c2, c3 = self._coef_list[i]
-        # Horner, unrolled over the 7 quantities (this is the hot loop of one case)
-        return [c0[0] + t * (c1[0] + t * (c2[0] + t * c3[0])),
-                c0[1] + t * (c1[1] + t * (c2[1] + t * c3[1])),
-                c0[2] + t * (c1[2] + t * (c2[2] + t * c3[2])),
-                c0[3] + t * (c1[3] + t * (c2[3] + t * c3[3])),
-                c0[4] + t * (c1[4] + t * (c2[4] + t * c3[4])),
-                c0[5] + t * (c1[5] + t * (c2[5] + t * c3[5])),
-                c0[6] + t * (c1[6] + t * (c2[6] + t * c3[6]))]
+        return ([c0[0] + t * (c1[0] + t * (c2[0] + t * c3[0])),
+                 c0[1] + t * (c1[1] + t * (c2[1] + t * c3[1])),
+                 c0[2] + t * (c1[2] + t * (c2[2] + t * c3[2])),
+                 c0[3] + t * (c1[3] + t * (c2[3] + t * c3[3])),
+                 c0[4] + t * (c1[4] + t * (c2[4] + t * c3[4])),
+                 c0[5] + t * (c1[5] + t * (c2[5] + t * c3[5])),
+                 c0[6] + t * (c1[6] + t * (c2[6] + t * c3[6]))],
+                c1[0] + t * (2.0 * c2[0] + 3.0 * t * c3[0]))
 
     def section_r2_scalar(self, x: float) -> float:
         i, t = self._locate_scalar(x)
