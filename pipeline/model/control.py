@@ -98,6 +98,18 @@ def bounds_for_horizon(T_s: float) -> tuple[float, float]:
     return (-math.pi / T_s, math.pi / T_s)
 
 
+def _recorded(U: Callable[[float], float], history: list) -> Callable[[float], float]:
+    """U as a float function that refuses NaN and appends every (x, U(x)) to history."""
+    def ev(x: float) -> float:
+        y = float(U(float(x)))
+        if math.isnan(y):
+            raise ValueError(f"objective returned NaN at x = {x!r}")
+        history.append((float(x), y))
+        return y
+
+    return ev
+
+
 def golden_section(U: Callable[[float], float], a: float, b: float,
                    tol: float = PAPER_TOL_RADS, low: float = GOLDEN_LOW,
                    high: float = GOLDEN_HIGH, max_iter: int = 500) -> SearchResult:
@@ -145,14 +157,7 @@ def golden_section(U: Callable[[float], float], a: float, b: float,
     if not (tol > 0.0):
         raise ValueError(f"golden section tolerance must be > 0, got {tol}")
     history: list[tuple[float, float]] = []
-
-    def ev(x: float) -> float:
-        y = float(U(x))
-        if math.isnan(y):
-            raise ValueError(f"objective returned NaN at x = {x!r}")
-        history.append((x, y))
-        return y
-
+    ev = _recorded(U, history)
     # Step 1
     lam = a + low * (b - a)
     mu = a + high * (b - a)
@@ -195,14 +200,7 @@ def brent_bounded(U: Callable[[float], float], a: float, b: float,
     from scipy.optimize import minimize_scalar
 
     history: list[tuple[float, float]] = []
-
-    def ev(x: float) -> float:
-        y = float(U(float(x)))
-        if math.isnan(y):
-            raise ValueError(f"objective returned NaN at x = {x!r}")
-        history.append((float(x), y))
-        return y
-
+    ev = _recorded(U, history)
     res = minimize_scalar(ev, bounds=(float(a), float(b)), method="bounded",
                           options={"xatol": xatol, "maxiter": maxiter})
     if not res.success:

@@ -170,26 +170,6 @@ class ImmersionTables:
             return f
         return f, _r2_rows(c, t)
 
-    def eval_rows_and(self, x: np.ndarray, extra: np.ndarray):
-        """:meth:`eval_rows` at x with R(x)^2, and the rows at a few more stations.
-
-        Returns (f (7, N), r2 (N,), f_extra (7, K)); one panel search and one
-        Horner pass serve both sets (same values as :meth:`eval_rows`). Without
-        extra stations this is ``eval_rows(x, with_r2=True)`` and f_extra is None.
-        """
-        if extra.size == 0:
-            f, r2 = self.eval_rows(x, with_r2=True)
-            return f, r2, None
-        n = x.size
-        xx = np.concatenate((x, extra))
-        np.maximum(xx, 0.0, out=xx)
-        np.minimum(xx, self.length_m, out=xx)
-        i = self._panel(xx)
-        t = xx - self.nodes[i]
-        c = np.take(self._coef_rows, i, axis=1)           # (28, N + K)
-        f = _cubic_rows(c, t)
-        return f[:, :n], _r2_rows(c[:, :n], t[:n]), f[:, n:]
-
     def _locate(self, x):
         x = np.clip(np.asarray(x, float), 0.0, self.length_m)
         i = np.clip(np.searchsorted(self.nodes, x, side="right") - 1, 0, self._n - 1)
