@@ -146,7 +146,7 @@ def wetted_interval(state, p: Params, xp=NP, sin_th=None, cos_th=None, dy=None):
     s = xp.sin(th) if sin_th is None else sin_th
     c = xp.cos(th) if cos_th is None else cos_th
     if dy is None:
-        dy = -u * s + w * c
+        dy = w * c - u * s
     s = xp.away_from_zero(s, 1e-9)
     xc = p.x_cg + (y - p.y_surface) / s
     rate = xp.where(xp.inside(xc, 0.0, L), (dy - (xc - p.x_cg) * c * om) / s, 0.0)
@@ -194,7 +194,7 @@ def derivative(t, state, p: Params, xp=NP):
     s = xp.sin(th)
     c = xp.cos(th)
     dx = u * c + w * s                                  # kinematics
-    dy = -u * s + w * c
+    dy = w * c - u * s
     a, b, da, db = wetted_interval(state, p, xp, s, c, dy)
     hv = p.hydro
     fa, r2a = xp.integrals_r2(p.tables, a)
@@ -242,16 +242,15 @@ def kirchhoff_accelerations(m, j, lam, dlam, u, w, om, loads, xp=NP):
     rhs_u = -m * om * w - om * p_y + fx
     rhs_w = m * om * u - dl22 * w + dl26 * om + fy
     rhs_q = dl26 * w - dl66 * om + u * p_y + mth
-    m22 = m + l22
-    m23 = -l26
+    m22 = m + l22                                       # the block [m22, -l26; -l26, m33]
     m33 = j + l66
-    det = m22 * m33 - m23 * m23
+    det = m22 * m33 - l26 * l26
     if not xp.all_positive(det):
         bad = xp.first_bad(det)
         if math.isnan(float(xp.take(det, bad))):
             raise FloatingPointError("non-finite state or loads", bad)
         raise ZeroDivisionError("singular mass matrix", bad)
-    return rhs_u / m, (m33 * rhs_w - m23 * rhs_q) / det, (m22 * rhs_q - m23 * rhs_w) / det
+    return rhs_u / m, (m33 * rhs_w + l26 * rhs_q) / det, (m22 * rhs_q + l26 * rhs_w) / det
 
 
 def make_params(bodies, entries, hydro: HydroModel, xp=NP):

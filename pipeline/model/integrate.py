@@ -261,6 +261,7 @@ def _run(p, st, n: int, h: float, record_every: int, lim, xp):
             recs.append((*st[:6], k1[3], k1[4], k1[5], aux[1], aux[0]))
         if step == n:
             break
+        # classic RK4, row by row: on 7 floats, or on 7 arrays of N cases
         k2 = f(t + h2, [a + h2 * b for a, b in zip(st, k1)])[0]
         k3 = f(t + h2, [a + h2 * b for a, b in zip(st, k2)])[0]
         k4 = f(t + h, [a + h * b for a, b in zip(st, k3)])[0]
@@ -378,8 +379,8 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
         sensor_xi = np.broadcast_to(np.asarray(sensor_from_tail_m, float), (ncase,)) - p.x_cg
     h = float(dt_s)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        times, rec, ev, way, t = _run(p, list(st), n, h, record_every, _overturn_limits(hydro),
-                                      NP)
+        times, rec, ev, way, t = _run(p, list(st), n, h, record_every,
+                                      _overturn_limits(hydro), NP)
     events = {k_: ev[i].copy() for i, k_ in enumerate(EVENTS[:3])}
     events["t_end_s"] = np.full(ncase, t)
     events["overturn_dir"] = way
