@@ -4,7 +4,10 @@
    drawn in +-20 deg and +-45 deg/s, fixed seed; the experiment vehicle, the
    default step 1e-4 s) integrated by ``simulate_batch`` in one call, against
    a loop of ``simulate`` (the single-case path) in the same process. The loop
-   runs every ``LOOP_STRIDE``-th case and is scaled to N. Target: ratio >= 20.
+   runs every ``LOOP_STRIDE``-th case and is scaled to N. Target: ratio >= 20
+   on wall time; the ratio of process CPU times is printed beside it (less
+   sensitive to the other work on a shared machine). Both paths are the same
+   code (``integrate._run``), on numpy arrays and on floats.
 2. ``waterentry optimize --speed 20 --slope 60 --alpha -10,-5,0,5,10`` (what
    ``make optimize`` runs) as a subprocess, wall time including start-up and
    the report. Target: < 5 s on two cores.
@@ -45,25 +48,29 @@ def bench_batch() -> dict:
     body = studies.model_body(studies.StudySetup(20.0, 60.0))
     entries = _cases(N_CASES)
     model.simulate_batch(body, entries[:2], t_end_s=0.01, dt_s=DT_S)   # build tables once
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     batch = model.simulate_batch(body, entries, t_end_s=T_END_S, dt_s=DT_S)
-    t_batch = time.perf_counter() - t0
+    t_batch, c_batch = time.perf_counter() - t0, time.process_time() - c0
     sample = list(range(0, N_CASES, LOOP_STRIDE))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     singles = [model.simulate(body, entries[i], t_end_s=T_END_S, dt_s=DT_S) for i in sample]
-    t_loop_sample = time.perf_counter() - t0
+    t_loop_sample, c_loop_sample = time.perf_counter() - t0, time.process_time() - c0
     t_loop = t_loop_sample * N_CASES / len(sample)
+    c_loop = c_loop_sample * N_CASES / len(sample)
     # the two paths must agree, or the comparison is meaningless
     dev = max(float(np.max(np.abs(batch.columns["theta_deg"][i] - s.columns["theta_deg"])))
               for i, s in zip(sample, singles))
     ratio = t_loop / t_batch
+    ratio_cpu = c_loop / c_batch
     print(f"   load average {os.getloadavg()[0]:.1f} (the machine's other work slows both paths)")
-    print(f"   batch: {N_CASES} cases x {T_END_S} s at dt {DT_S:g} s in {t_batch:.2f} s")
+    print(f"   batch: {N_CASES} cases x {T_END_S} s at dt {DT_S:g} s in {t_batch:.2f} s "
+          f"({c_batch:.2f} s CPU)")
     print(f"   loop : {len(sample)} single runs in {t_loop_sample:.2f} s -> "
-          f"{t_loop:.1f} s for {N_CASES}")
-    print(f"   ratio loop/batch = {ratio:.1f} (target >= {RATIO_TARGET:g}); "
-          f"max |theta batch - single| = {dev:.2e} deg")
+          f"{t_loop:.1f} s for {N_CASES} ({c_loop:.1f} s CPU)")
+    print(f"   ratio loop/batch = {ratio:.1f} wall, {ratio_cpu:.1f} CPU (target >= "
+          f"{RATIO_TARGET:g}, on wall time); max |theta batch - single| = {dev:.2e} deg")
     return {"n_cases": N_CASES, "t_end_s": T_END_S, "dt_s": DT_S, "batch_s": t_batch,
+            "batch_cpu_s": c_batch, "loop_cpu_s_scaled": c_loop, "ratio_cpu": ratio_cpu,
             "loop_s_scaled": t_loop, "loop_sample": len(sample), "ratio": ratio,
             "ratio_target": RATIO_TARGET, "ratio_met": ratio >= RATIO_TARGET,
             "max_dev_deg": dev}
