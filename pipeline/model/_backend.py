@@ -74,7 +74,7 @@ class _Numpy:
     @staticmethod
     def integrals_r2(tables, x):
         """(integrals at x, R(x)^2) for a 1-D array x, or a number shared by all cases."""
-        if np.ndim(x) == 0:
+        if not isinstance(x, np.ndarray) or x.ndim == 0:
             return tables.eval_scalar_r2(float(x))
         return tables.eval_rows(np.asarray(x, float), with_r2=True)
 
@@ -119,17 +119,20 @@ class _Numpy:
 
     @staticmethod
     def sub(x, sel):
-        return x if np.ndim(x) == 0 or np.ndim(sel) == 0 else x[sel]
+        """The selected cases of x (x itself when it is shared by all cases)."""
+        if sel.ndim == 0 or not isinstance(x, np.ndarray) or x.ndim == 0:
+            return x
+        return x[sel]
 
     @staticmethod
     def sub_rows(f, sel):
         """The selected cases of integrals f (rows of arrays, or of numbers
         shared by all cases)."""
-        return f if np.ndim(sel) == 0 or isinstance(f, list) else f[:, sel]
+        return f if sel.ndim == 0 or isinstance(f, list) else f[:, sel]
 
     @staticmethod
     def put(x, sel, v):
-        if np.ndim(sel) == 0:                 # one case given as 0-d arrays
+        if sel.ndim == 0:                     # one case given as 0-d arrays
             return v
         x[sel] = v
         return x
@@ -148,7 +151,7 @@ class _Numpy:
 
     @staticmethod
     def take(x, idx):
-        return x if np.ndim(x) == 0 else x[idx]
+        return x[idx] if isinstance(x, np.ndarray) and x.ndim else x
 
 
 def _where(c, a, b):
