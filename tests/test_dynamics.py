@@ -53,6 +53,29 @@ def test_munk_moment_is_destabilising():
     assert _rhs(body, e, hydro)[5] == pytest.approx(0.0, abs=1e-9)
 
 
+def test_munk_moment_of_a_cylinder_equals_the_slender_body_value():
+    # oracle: a fully immersed cylinder of radius R, length L, CG at mid-length,
+    # translating at (u, w) without rotation, gravity or viscous loads, feels only
+    # the Munk moment M = (lambda_22 - lambda_11) u w (Munk 1924, NACA Report 184;
+    # Newman, Marine Hydrodynamics, 1977, ch. 4), with strip theory's
+    # lambda_22 = rho pi R^2 L, lambda_11 = 0 and lambda_66 = rho pi R^2 L^3 / 12
+    # about the centre (sectional added mass of a circle, rho pi R^2). Eq. 13 on
+    # the interpolated tables is exact for a cylinder (R^2 x^k is a polynomial of
+    # degree <= 2, the Hermite cubics reproduce it), so the tolerance is round-off:
+    # 1e-9 relative. du/dt = 0 and dw/dt = 0 follow from Eq. 12 at omega = 0.
+    L, R, rho = 2.0, 0.1, 1000.0
+    cyl = Shape.from_table([0.0, L], [R, R], name="cylinder")
+    body = Body(L, 50.0, L / 2, 20.0, cyl, water_density_kgm3=rho, g_ms2=0.0)
+    e = EntryState.from_degrees(15.0, 60.0, 8.0, 0.0, nose_height_m=-10.0)
+    d = _rhs(body, e, HydroModel(viscous="none"))
+    p, st = make_params(body, e, HydroModel(viscous="none"), PY)
+    u, w = st[3], st[4]
+    l22 = rho * math.pi * R ** 2 * L
+    l66 = rho * math.pi * R ** 2 * L ** 3 / 12.0
+    assert d[5] == pytest.approx(l22 * u * w / (20.0 + l66), rel=1e-9)
+    assert d[3] == pytest.approx(0.0, abs=1e-12) and d[4] == pytest.approx(0.0, abs=1e-9)
+
+
 def test_buoyancy_on_the_nose_lifts_it():
     # erratum 4: a body at rest with only its nose under water pitches nose up
     body = Body(**PAPER)

@@ -43,6 +43,23 @@ def test_added_masses_buoyancy_area_against_quad(xa):
     assert S == pytest.approx(2 * np.pi * _quad(R, a, b), rel=1e-6)
 
 
+@pytest.mark.parametrize("a, b", [(0.0, 2.0), (0.3, 2.0), (0.0, 0.7), (0.5, 1.25)])
+def test_added_masses_of_a_cylinder_are_the_strip_theory_values(a, b):
+    # oracle: Eq. 13 (erratum 7) for a cylinder of radius R wetted on [a, b], with the
+    # sectional added mass of a circle rho pi R^2 (Newman, Marine Hydrodynamics, 1977,
+    # ch. 4): lambda_22 = rho pi R^2 (b - a), lambda_26 = rho pi R^2 [xi^2 / 2]_a^b,
+    # lambda_66 = rho pi R^2 [xi^3 / 3]_a^b with xi = x - x_cg. The tables reproduce
+    # R^2 x^k (degree <= 2) exactly, so the tolerance is round-off, 1e-12 relative.
+    R = 0.1
+    tables = ImmersionTables(Shape.from_table([0.0, 2.0], [R, R], name="cylinder"))
+    l22, l26, l66 = added_masses(tables, a, b, X_CG, RHO)
+    k = RHO * np.pi * R * R
+    xa, xb = a - X_CG, b - X_CG
+    assert l22 == pytest.approx(k * (b - a), rel=1e-12)
+    assert l26 == pytest.approx(k * (xb ** 2 - xa ** 2) / 2.0, rel=1e-12, abs=1e-12)
+    assert l66 == pytest.approx(k * (xb ** 3 - xa ** 3) / 3.0, rel=1e-12)
+
+
 def test_nothing_wetted_gives_zero_and_nan_centre():
     l22, l26, l66 = added_masses(TABLES, 2.0, 2.0, X_CG, RHO)
     assert (l22, l26, l66) == (0.0, 0.0, 0.0)
