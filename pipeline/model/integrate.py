@@ -229,6 +229,17 @@ def _rows_of(rows, idx, xp):
     return [xp.take(v, idx) for v in rows]
 
 
+# what the right-hand side raises on a bad state (dynamics.derivative)
+_FAILURES = (ZeroDivisionError, FloatingPointError, ValueError, OverflowError)
+
+
+def _fail_on(exc, t, rows, xp):
+    """ModelError for a failure of the right-hand side at time t near the state
+    rows; the case is the one the exception names (``exc.args[1]``)."""
+    bad = int(exc.args[1]) if len(exc.args) > 1 else 0
+    _fail(t, bad if xp.batch else None, _rows_of(rows, bad, xp), _why(exc))
+
+
 def _run(p, st, n: int, h: float, record_every: int, lim, xp):
     """Classic RK4 at the fixed step h, with the events tracked at every step.
 
@@ -237,16 +248,12 @@ def _run(p, st, n: int, h: float, record_every: int, lim, xp):
     du, dw, domega, wetted-from, wetted length; events (3, N); overturn
     direction (N,); end time).
     """
-    def f(tt, s_):
-        try:
-            return derivative(tt, s_, p, xp)
-        except (ZeroDivisionError, FloatingPointError, ValueError, OverflowError) as exc:
-            bad = int(exc.args[1]) if len(exc.args) > 1 else 0
-            _fail(tt, bad if xp.batch else None, _rows_of(s_, bad, xp), _why(exc))
-
     h2, h6 = 0.5 * h, h / 6.0
     t = 0.0
-    k1, aux = f(t, st)
+    try:
+        k1, aux = derivative(t, st, p, xp)
+    except _FAILURES as exc:
+        _fail_on(exc, t, st, xp)
     prev, way0 = _event_values(st, aux, p, xp, lim)
     ncase = np.size(st[0])
     ev = np.full((3, ncase), np.nan)
@@ -261,16 +268,19 @@ def _run(p, st, n: int, h: float, record_every: int, lim, xp):
             recs.append((*st[:6], k1[3], k1[4], k1[5], aux[1], aux[0]))
         if step == n:
             break
-        # classic RK4, row by row: on 7 floats, or on 7 arrays of N cases
-        k2 = f(t + h2, [a + h2 * b for a, b in zip(st, k1)])[0]
-        k3 = f(t + h2, [a + h2 * b for a, b in zip(st, k2)])[0]
-        k4 = f(t + h, [a + h * b for a, b in zip(st, k3)])[0]
-        new = [a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(st, k1, k2, k3, k4)]
-        t = (step + 1) * h
-        bad = xp.first_non_finite(new)
-        if bad is not None:
-            _fail(t, bad if xp.batch else None, _rows_of(new, bad, xp), "non-finite state")
-        k1_new, aux = f(t, new)
+        try:    # classic RK4, row by row: on 7 floats, or on 7 arrays of N cases
+            k2 = derivative(t + h2, [a + h2 * b for a, b in zip(st, k1)], p, xp)[0]
+            k3 = derivative(t + h2, [a + h2 * b for a, b in zip(st, k2)], p, xp)[0]
+            k4 = derivative(t + h, [a + h * b for a, b in zip(st, k3)], p, xp)[0]
+            new = [a + h6 * (b + 2.0 * c + 2.0 * d + e)
+                   for a, b, c, d, e in zip(st, k1, k2, k3, k4)]
+            t = (step + 1) * h
+            bad = xp.first_non_finite(new)
+            if bad is not None:
+                _fail(t, bad if xp.batch else None, _rows_of(new, bad, xp), "non-finite state")
+            k1_new, aux = derivative(t, new, p, xp)
+        except _FAILURES as exc:
+            _fail_on(exc, t, st, xp)
         cur, way_c = _event_values(new, aux, p, xp, lim)
         for i in range(3):
             idx = xp.crossed(prev[i], cur[i], pending[i])
