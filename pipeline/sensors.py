@@ -39,7 +39,7 @@ import numpy as np
 from pipeline.cfc import (CFC_CLASSES, DEFAULT_CFC, DESIGN_FACTOR, MIN_RATE_PER_CFC,  # noqa: F401
                           cfc_coefficients, cfc_filter, cfc_filter_difference_equation,
                           cfc_gain_db, cfc_padlen, check_cfc)
-from pipeline.config import G0
+from pipeline.constants import G0
 from pipeline.errors import InputError
 from pipeline.onset import Onset, detect_impact_onset  # noqa: F401
 

@@ -18,9 +18,7 @@ NUMERICS = ("pipeline.model", "pipeline.kinematics", "pipeline.sensors", "pipeli
 FILE_IO = ("pipeline.ioutil", "pipeline.tables", "pipeline.config", "pipeline.adapter",
            "pipeline.stages", "pipeline.commands", "pipeline.cli", "pipeline.studies",
            "pipeline.studies_report", "pipeline.report", "pipeline.vision", "pipeline.synth")
-# pipeline.sensors takes the standard gravity from pipeline.config until it has
-# a constants module of its own; that one name is the only exception.
-ALLOWED = {("pipeline.sensors", "pipeline.config", "G0")}
+ALLOWED: set = set()
 
 
 def module_name(path: Path) -> str:

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import G0
+from pipeline.constants import G0
 from pipeline.ioutil import atomic_path
 from pipeline.synth.scenarios import Scenario
 
