@@ -3,9 +3,11 @@
 The figures follow the paper's Figs. 16-27: the CG trajectory (horizontal
 travel against depth), and the slope angle, angle of attack and pitch rate
 against time, one curve per case. The HTML page is one self-contained file
-(figures embedded as PNG data URIs, tables inline); the PDF holds the same
-figures and tables. Both are byte-for-byte deterministic for the same inputs
-and library versions: no timestamps, no software stamps, no absolute paths.
+from the same Jinja2 base layout as the run report (figures embedded as SVG,
+tables inline); the PDF is typeset from that page by WeasyPrint
+(:mod:`pipeline.report.document`). The figures are also written as PNG
+files. Both are byte-for-byte deterministic for the same inputs and library
+versions: no timestamps, no software stamps, no absolute paths.
 
 Every case handed to these functions is a mapping with the keys
 ``label`` (str) and ``t_s``, ``x_m``, ``depth_m``, ``slope_deg``,
@@ -14,18 +16,13 @@ Every case handed to these functions is a mapping with the keys
 
 from __future__ import annotations
 
-import base64
-import html
-import io
 from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from pipeline.ioutil import atomic_path, write_bytes, write_text
-
-PNG_META = {"Software": None}
-PDF_META = {"Creator": None, "Producer": None, "CreationDate": None, "ModDate": None}
+from pipeline.ioutil import write_bytes, write_text
+from pipeline.report import document as D
 
 # (key, axis label, file stem, title)
 TIME_SERIES = (
@@ -152,22 +149,13 @@ def case_figures(cases: Sequence[Mapping], title_prefix: str) -> list[tuple[str,
 
 
 def png_bytes(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata=PNG_META)
-    return buf.getvalue()
+    return D.png_bytes(fig)
 
 
 def write_png(path: Path, fig) -> bytes:
     data = png_bytes(fig)
     write_bytes(path, data)
     return data
-
-
-def _table_html(columns: Sequence[str], rows: Sequence[Sequence]) -> str:
-    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in columns)
-    body = "\n".join("<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in r) + "</tr>"
-                     for r in rows)
-    return f"<table>\n<thead><tr>{head}</tr></thead>\n<tbody>\n{body}\n</tbody>\n</table>"
 
 
 def _fmt(v) -> str:
@@ -180,123 +168,37 @@ def _fmt(v) -> str:
     return "" if v is None else str(v)
 
 
-_CSS = """body{font-family:sans-serif;max-width:60em;margin:2em auto;line-height:1.4;color:#222}
-table{border-collapse:collapse;margin:1em 0;font-size:90%}th,td{border:1px solid #bbb;padding:.2em .5em;text-align:right}
-th{background:#eee}img{max-width:100%}.warn{color:#a40}code{background:#f4f4f4}"""
-
-
-def write_html(path: Path, title: str, blocks: Sequence[tuple]) -> None:
-    """Write one self-contained HTML page.
-
-    blocks : sequence of ``("h2", text)``, ``("p", text)``, ``("warn", text)``,
-             ``("table", columns, rows)``, ``("png", caption, bytes)``.
-    """
-    parts = [f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-             f"<title>{html.escape(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n"
-             f"<h1>{html.escape(title)}</h1>"]
+def _page_blocks(blocks: Sequence[tuple]) -> list[dict]:
+    out = []
     for b in blocks:
         kind = b[0]
-        if kind == "h2":
-            parts.append(f"<h2>{html.escape(b[1])}</h2>")
-        elif kind == "p":
-            parts.append(f"<p>{html.escape(b[1])}</p>")
-        elif kind == "warn":
-            parts.append(f"<p class=\"warn\">{html.escape(b[1])}</p>")
+        if kind in ("h2", "p", "warn"):
+            out.append({"kind": kind, "text": b[1]})
         elif kind == "table":
-            parts.append(_table_html(b[1], b[2]))
-        elif kind == "png":
-            data = base64.b64encode(b[2]).decode("ascii")
-            parts.append(f"<figure><img alt=\"{html.escape(b[1])}\" src=\"data:image/png;base64,"
-                         f"{data}\"><figcaption>{html.escape(b[1])}</figcaption></figure>")
+            out.append({"kind": "table", "columns": list(b[1]),
+                        "rows": [[_fmt(v) for v in r] for r in b[2]]})
+        elif kind == "figure":
+            out.append({"kind": "figure", "figure": b[1]})
         else:
-            raise ValueError(f"unknown HTML block {kind!r}")
-    parts.append("</body>\n</html>\n")
-    write_text(path, "\n".join(parts))
+            raise ValueError(f"unknown page block {kind!r}")
+    return out
 
 
-def _text_page(title: str, blocks: Sequence[tuple]):
-    """A PDF page with the title, paragraphs and tables of the study."""
-    import matplotlib
+def write_study(out: Path, title: str, blocks: Sequence[tuple], make_figures,
+                caption_of) -> list[tuple[str, bytes]]:
+    """A study's figures as PNG files (``out/<stem>.png``), its page
+    ``out/index.html`` (``templates/study_report.html``: the text blocks, then
+    the figures as SVG with numbered captions) and ``out/report.pdf`` typeset
+    from that page. ``make_figures() -> [(stem, Figure)]``; ``caption_of(stem)``.
 
-    with matplotlib.rc_context(_rc()):
-        fig = _new_figure(8.27, 11.69)
-        y = 0.96
-        fig.text(0.06, y, title, fontsize=13, weight="bold", va="top")
-        y -= 0.04
-        for b in blocks:
-            if b[0] in ("p", "warn", "h2"):
-                import textwrap
-
-                txt = textwrap.fill(b[1], 100)
-                nlines = txt.count("\n") + 1
-                fig.text(0.06, y, txt, fontsize=10 if b[0] == "h2" else 8, va="top",
-                         weight="bold" if b[0] == "h2" else "normal",
-                         color="#a40" if b[0] == "warn" else "#222")
-                y -= 0.016 * nlines + 0.01
-            elif b[0] == "table":
-                cols, rows = b[1], b[2]
-                h = 0.018 * (len(rows) + 2)
-                ax = fig.add_axes((0.06, y - h, 0.88, h))
-                ax.axis("off")
-                labels = [str(c).replace(" [", "\n[") for c in cols]
-                tab = ax.table(cellText=[[_fmt(v) for v in r] for r in rows],
-                               colLabels=labels, loc="upper center", cellLoc="right")
-                tab.auto_set_font_size(False)
-                tab.set_fontsize(6)
-                for j in range(len(cols)):       # two-line header row
-                    cell = tab[0, j]
-                    cell.set_height(2.0 * cell.get_height())
-                y -= h + 0.02
-            if y < 0.05:
-                break
-    return fig
-
-
-def write_pdf(path: Path, title: str, blocks: Sequence[tuple], figures: Sequence) -> None:
-    """Write a PDF: one page of text and tables, then one page per figure."""
-    from matplotlib.backends.backend_pdf import PdfPages
-
-    text_blocks = [b for b in blocks if b[0] != "png"]
-    with atomic_path(path) as tmp:
-        with PdfPages(tmp, metadata=PDF_META) as pdf:
-            pdf.savefig(_text_page(title, text_blocks))
-            for fig in figures:
-                pdf.savefig(fig)
-
-
-def _pdf_job(path, title, blocks, make_figures):
-    write_pdf(path, title, blocks, [f for _, f in make_figures()])
-
-
-def write_pngs_and_pdf(out: Path, title: str, blocks: Sequence[tuple], make_figures,
-                       parallel: bool = True) -> list[tuple[str, bytes]]:
-    """Render the figures of ``make_figures() -> [(stem, Figure)]`` as PNGs and a PDF.
-
-    The PDF (``out/report.pdf``) is drawn in a forked child process while this
-    one draws the PNGs (``out/<stem>.png``): the two renderings are
-    independent and each takes about as long as the other. Without ``fork``,
-    or with ``parallel=False``, they are drawn one after the other. Returns
-    ``[(stem, png bytes)]``. A failure of the child raises RuntimeError.
-    """
-    child = None
-    pdf_path = out / "report.pdf"
-    text_blocks = [b for b in blocks if b[0] != "png"]
-    if parallel:
-        import multiprocessing as mp
-
-        try:
-            ctx = mp.get_context("fork")
-        except ValueError:
-            ctx = None
-        if ctx is not None:
-            child = ctx.Process(target=_pdf_job, args=(pdf_path, title, text_blocks, make_figures))
-            child.start()
+    blocks : sequence of ``("h2", text)``, ``("p", text)``, ``("warn", text)``,
+             ``("table", columns, rows)``. Returns ``[(stem, png bytes)]``."""
     figs = make_figures()
     pngs = [(stem, write_png(out / f"{stem}.png", fig)) for stem, fig in figs]
-    if child is None:
-        write_pdf(pdf_path, title, text_blocks, [f for _, f in figs])
-    else:
-        child.join()
-        if child.exitcode != 0:
-            raise RuntimeError(f"{pdf_path.name}: the PDF renderer failed (exit {child.exitcode})")
+    entries = [("figure", D.figure_entry(n, stem, caption_of(stem), D.svg_uri(fig)))
+               for n, (stem, fig) in enumerate(figs, start=1)]
+    html = D.render("study_report.html", title=title, page_label="waterentry study",
+                    blocks=_page_blocks(list(blocks) + entries))
+    write_text(out / "index.html", html)
+    D.write_pdf(html, out / "report.pdf")
     return pngs

@@ -1,4 +1,4 @@
-"""Report writers: self-contained HTML, multi-page PDF, byte-identical output.
+"""Report writers: a self-contained HTML page, the PDF typeset from it, byte-identical output.
 
 The context is a hand-made fixture (analytic curves), so the writers are
 tested without the rest of the pipeline; the end-to-end test is in
@@ -6,10 +6,13 @@ tests/test_validate_e2e.py.
 """
 
 import re
+from html.parser import HTMLParser
 
 import numpy as np
 import pandas as pd
 import pytest
+from jinja2 import UndefinedError
+from pypdf import PdfReader
 
 from pipeline import compare
 from pipeline.report import figures, writer
@@ -77,24 +80,94 @@ def test_html_self_contained_and_contents(written):
     assert "<link" not in text.lower()
     assert not re.search(r"(src|href)\s*=\s*\"(?!data:)", text)
     assert "http" not in text
-    assert text.count("data:image/png;base64,") == 4  # trajectory, slope, loads, frames
+    # vector line figures, the camera frames as PNG
+    assert text.count("data:image/svg+xml;base64,") == 5  # trajectory, histories, slope, error, loads
+    assert text.count("data:image/png;base64,") == 1
     for s in ("fixture-run", "Synthetic data", "Verdict: FAIL", "21.6000 ± 0.1000", "V&amp;V 20",
-              "Added mass by strips.", "reference.cg_rms_mm"):
+              "Added mass by strips.", "reference.cg_rms_mm", "Figure 6."):
         assert s in text, s
 
 
-def test_pdf_pages_and_metadata(written, tmp_path, monkeypatch):
-    data = (written / "r.pdf").read_bytes()
-    assert data.startswith(b"%PDF")
-    # summary, 4 figures, tables, assumptions, provenance
-    assert len(re.findall(rb"/Type /Page\b", data)) == 8
-    assert b"/CreationDate" not in data
-    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
-    ctx = _ctx(frames=False)
+def test_autoescaping():
+    ctx = _ctx()
+    ctx["run"]["description"] = "<b>not markup</b> & more"
     with figures.report_style():
-        figs = {"slope": figures.slope_figure(ctx["sim"], ctx["comparison"]["trajectory"])}
-        writer.write_pdf(tmp_path / "r2.pdf", ctx, figs)
-    assert b"/CreationDate (D:20231114221320Z)" in (tmp_path / "r2.pdf").read_bytes()
+        text = writer.render_html(ctx, {})
+    assert "&lt;b&gt;not markup&lt;/b&gt; &amp; more" in text and "<b>not markup" not in text
+
+
+class _Cells(HTMLParser):
+    """Table rows of a page: [[cell text, ...], ...] (header rows included)."""
+
+    def __init__(self):
+        super().__init__()
+        self.rows, self._row, self._cell = [], None, None
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "tr":
+            self._row = []
+        elif tag in ("td", "th") and self._row is not None:
+            self._cell = ""
+
+    def handle_endtag(self, tag):
+        if tag in ("td", "th") and self._cell is not None:
+            self._row.append(self._cell.strip())
+            self._cell = None
+        elif tag == "tr" and self._row is not None:
+            self.rows.append(self._row)
+            self._row = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell += data
+
+
+def _squash(s: str) -> str:
+    return re.sub(r"\s+", "", s)
+
+
+def test_pdf_is_the_same_document(written):
+    """As a reader would check it: every table value of the HTML is in the PDF's
+    text, no table row is split across two pages, the fonts are embedded and
+    the figures are there with their captions."""
+    pdf = PdfReader(str(written / "r.pdf"))
+    pages = [_squash(p.extract_text()) for p in pdf.pages]
+    everything = "".join(pages)
+    parser = _Cells()
+    parser.feed((written / "r.html").read_text(encoding="utf-8"))
+    assert len(parser.rows) >= 15
+    for row in parser.rows:
+        cells = [_squash(c) for c in row if _squash(c)]
+        for c in cells:
+            assert c in everything, c
+        assert any(all(c in p for c in cells) for p in pages), f"row split across pages: {row}"
+    html = (written / "r.html").read_text(encoding="utf-8")
+    n_fig = len(re.findall(r"<b>Figure \d+\.</b>", html))
+    for k in range(1, n_fig + 1):
+        assert f"Figure{k}." in everything
+    images = forms = 0
+    for p in pdf.pages:
+        for _, ref in (p["/Resources"].get("/XObject") or {}).items():
+            sub = ref.get_object().get("/Subtype")
+            images += sub == "/Image"
+            forms += sub == "/Form"
+        for _, ref in (p["/Resources"].get("/Font") or {}).items():
+            font = ref.get_object()
+            desc = font.get("/FontDescriptor")
+            if desc is None and "/DescendantFonts" in font:
+                desc = font["/DescendantFonts"][0].get_object().get("/FontDescriptor")
+            desc = desc.get_object()
+            assert any(k in desc for k in ("/FontFile", "/FontFile2", "/FontFile3")), font
+    assert images >= 1 and forms >= 1    # the frames (PNG) and the vector figures
+    assert pdf.metadata["/Title"] == "Water-entry validation report"
+    assert "/CreationDate" not in pdf.metadata
+
+
+def test_pdf_creation_date_from_source_date_epoch(tmp_path, monkeypatch):
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    writer.write_report(_ctx(frames=False), tmp_path / "r.html", tmp_path / "r.pdf")
+    md = PdfReader(str(tmp_path / "r.pdf")).metadata
+    assert md["/CreationDate"].startswith("D:20231114221320")
 
 
 def test_byte_identical_twice(written, tmp_path, monkeypatch):
@@ -119,7 +192,7 @@ def test_failed_write_leaves_previous_report(written, tmp_path):
     before = (tmp_path / "r.html").read_bytes(), (tmp_path / "r.pdf").read_bytes()
     bad = _ctx()
     del bad["provenance"]["config_text"]  # the HTML rendering fails half-way
-    with pytest.raises(KeyError):
+    with pytest.raises(UndefinedError):
         writer.write_report(bad, tmp_path / "r.html", tmp_path / "r.pdf")
     assert ((tmp_path / "r.html").read_bytes(), (tmp_path / "r.pdf").read_bytes()) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.html", "r.pdf"]

@@ -209,7 +209,7 @@ def test_outputs_are_deterministic(alpha_sweep, tmp_path):
     for name in ("index.html", "report.pdf", "slope.png", "summary.csv", "provenance.json"):
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
     html = (a / "index.html").read_text()
-    assert "data:image/png;base64," in html and "src=\"http" not in html
+    assert "data:image/svg+xml;base64," in html and "src=\"http" not in html
     for name in ("index.html", "provenance.json", "summary.csv"):
         assert str(a) not in (a / name).read_text()
 

@@ -54,7 +54,8 @@ def report_style():
 
 
 def _band(ax, t, lo, hi, label="simulation 95 % band (Monte Carlo)"):
-    ax.fill_between(t, lo, hi, color=COLORS["band"], alpha=0.45, lw=0, label=label)
+    ax.fill_between(t, lo, hi, color=COLORS["band"], alpha=0.45, lw=0, label=label,
+                    rasterized=True)
 
 
 def trajectory_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None,
@@ -71,7 +72,7 @@ def trajectory_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None,
     if mc is not None and mc.get("paths_x_m") is not None:
         px, py = np.asarray(mc["paths_x_m"]), np.asarray(mc["paths_y_m"])
         for i in range(px.shape[0]):
-            ax.plot(px[i], py[i], color=COLORS["band"], lw=0.5, alpha=0.35,
+            ax.plot(px[i], py[i], color=COLORS["band"], lw=0.5, alpha=0.35, rasterized=True,
                     label="Monte Carlo paths (entry-state uncertainty)" if i == 0 else None)
     ax.plot(sim["x_m"], sim["y_m"], color=COLORS["sim"], lw=1.8, label="simulation")
     if sim_published is not None:
@@ -140,7 +141,7 @@ def loads_figure(sim, mc: Mapping | None = None, accel=None, ref_peak: Mapping |
     for ax, col, name in ((axes[0], "axial_g", "axial (x, toward the nose)"),
                           (axes[1], "radial_g", "radial (y, up in the plane of motion)")):
         if accel is not None:
-            ax.plot(accel["t_s"], accel[col], color=COLORS["accel"], lw=0.8,
+            ax.plot(accel["t_s"], accel[col], color=COLORS["accel"], lw=0.8, rasterized=True,
                     label="accelerometer (CFC filtered)")
         if mc is not None:
             _band(ax, mc["t_s"], mc[f"{col}_lo"], mc[f"{col}_hi"])
@@ -173,21 +174,122 @@ def frame_figure(images: Mapping[str, np.ndarray]):
     return fig
 
 
-def text_page(title: str, lines: list[str], mono: bool = False):
-    """A PDF page of plain text (A4 portrait-ish)."""
-    import textwrap
+# ------------------------------------------------------------------ document figures
 
-    fig = plt.figure(figsize=(8.27, 11.69))
-    fig.text(0.07, 0.95, title, fontsize=14, weight="bold", va="top")
-    y = 0.91
-    width = 105 if mono else 110  # characters that fit between the margins
-    wrapped = []
-    for line in lines:
-        wrapped += textwrap.wrap(line, width, subsequent_indent="  ") if len(line) > width else [line]
-    for line in wrapped:
-        fig.text(0.07, y, line, fontsize=7.5 if mono else 8.5, va="top",
-                 family="DejaVu Sans Mono" if mono else "DejaVu Sans")
-        y -= 0.016 if mono else 0.019
-        if y < 0.04:
-            break
+MARKS = {"reference": ("s", COLORS["ref"]), "track": ("o", COLORS["track"])}
+
+
+def _placed(sim, series: Mapping, col: str, dcol: str) -> tuple[np.ndarray, np.ndarray]:
+    """A measured displacement series placed on the simulated position at its first time."""
+    t = np.asarray(series["t_s"], float)
+    x0 = float(np.interp(t[0], np.asarray(sim["t_s"], float), np.asarray(sim[col], float)))
+    return t, x0 + np.asarray(series[dcol], float) / 1000.0
+
+
+def history_panels_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None):
+    """Slope, CG x and CG y against time, simulation with its band and the data
+    (the paper's Figs. 13-15 as one panel set)."""
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7.5, 8.2))
+    rows = (("theta_deg", None, "slope angle [deg]"), ("x_m", "dx_data_mm", "CG x along the travel [m]"),
+            ("y_m", "dy_data_mm", "CG y up [m]"))
+    for ax, (col, dcol, label) in zip(axes, rows):
+        if mc is not None:
+            _band(ax, mc["t_s"], mc[f"{col}_lo"], mc[f"{col}_hi"])
+        ax.plot(sim["t_s"], sim[col], color=COLORS["sim"], lw=1.6, label="simulation")
+        for src, res in traj.items():
+            s = res["series"]
+            m, c = MARKS.get(src, ("^", "#555555"))
+            if dcol is None:
+                t, y = np.asarray(s["t_s"]), np.asarray(s["slope_data_deg"])
+            else:
+                t, y = _placed(sim, s, col, dcol)
+            ax.plot(t, y, m, mfc="none", color=c, ms=4.5, label=SOURCE_LABEL.get(src, src))
+        ax.set_ylabel(label)
+        ax.legend(loc="best", fontsize=7)
+    axes[-1].set_xlabel("time from water entry [s]")
+    axes[0].set_title("Slope and CG position against time (the paper's Figs. 13-15)")
+    fig.tight_layout()
+    return fig
+
+
+def slope_error_figure(traj: Mapping[str, dict], mc: Mapping | None = None):
+    """Measured minus simulated slope against time, with the simulation's 95 % band
+    about itself: an offset built up in the first milliseconds shows as a level."""
+    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    for src, res in traj.items():
+        s = res["series"]
+        m, c = MARKS.get(src, ("^", "#555555"))
+        d = np.asarray(s["slope_data_deg"], float) - np.asarray(s["slope_sim_deg"], float)
+        ax.plot(s["t_s"], d, m + "-", mfc="none", color=c, ms=4.5, lw=0.8,
+                label=f"{SOURCE_LABEL.get(src, src)} - simulation (RMS {res['slope_rms_deg']:.2f}°)")
+    if mc is not None:
+        half = 0.5 * (np.asarray(mc["theta_deg_hi"]) - np.asarray(mc["theta_deg_lo"]))
+        ax.fill_between(mc["t_s"], -half, half, color=COLORS["band"], alpha=0.45, lw=0,
+                        label="half-width of the simulation's 95 % band")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xlabel("time from water entry [s]")
+    ax.set_ylabel("measured - simulated slope [deg]")
+    ax.set_title("Slope error against time")
+    ax.legend(loc="best", fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def regression_figure(samples: Mapping, fit: Mapping):
+    """The on-shore samples (CG x, CG y, slope) with the fitted ballistic flight
+    (Eqs. 23-25) and their residuals.
+
+    samples: ``t_s, cg_x_mm, cg_y_mm, slope_deg`` (arrays); fit: ``t_in_s, x_mm,
+    y_mm, vx_ms, vy_ms, theta_deg, omega_degs, g_ms2, travel``."""
+    t = np.asarray(samples["t_s"], float)
+    tt = np.linspace(min(t.min(), fit["t_in_s"]), max(t.max(), fit["t_in_s"]), 200)
+
+    def model(tau):
+        tau = np.asarray(tau, float) - fit["t_in_s"]
+        return (fit["x_mm"] + fit["travel"] * 1000.0 * fit["vx_ms"] * tau,
+                fit["y_mm"] - 1000.0 * (fit["vy_ms"] * tau + 0.5 * fit["g_ms2"] * tau ** 2),
+                fit["theta_deg"] + fit["omega_degs"] * tau)
+
+    data = (np.asarray(samples["cg_x_mm"], float), np.asarray(samples["cg_y_mm"], float),
+            np.asarray(samples["slope_deg"], float))
+    names = (("CG x [mm]", "Eq. 23"), ("CG y [mm]", "Eq. 24"), ("slope [deg]", "Eq. 25"))
+    fig, axes = plt.subplots(2, 3, figsize=(7.5, 4.8), sharex=True,
+                             gridspec_kw={"height_ratios": [2.2, 1.0]})
+    for k, ((label, eq), d) in enumerate(zip(names, data)):
+        ax, rx = axes[0, k], axes[1, k]
+        ax.plot(tt, model(tt)[k], color=COLORS["sim"], lw=1.2, label=f"fit ({eq})")
+        ax.plot(t, d, "o", mfc="none", color=COLORS["onshore"], ms=4, label="on-shore samples")
+        ax.axvline(fit["t_in_s"], color="#2e86c1", lw=0.8, ls="--")
+        ax.set_title(label, fontsize=8)
+        r = d - model(t)[k]
+        rx.axhline(0.0, color="k", lw=0.6)
+        rx.plot(t, r, "o-", mfc="none", color=COLORS["onshore"], ms=3.5, lw=0.6)
+        rx.set_ylabel("residual [deg]" if k == 2 else "residual [mm]", fontsize=7)
+        rx.set_xlabel("time [s]", fontsize=7)
+        if k == 0:
+            ax.legend(fontsize=6.5, loc="best")
+    fig.suptitle("Ballistic regression of the on-shore samples to the entry (dashed: entry)",
+                 fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def accel_raw_figure(accel, cfc: int | None, t_window=(-0.01, None)):
+    """Raw and filtered accelerometer channels together."""
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7.5, 5.2))
+    t = np.asarray(accel["t_s"], float)
+    lo = t_window[0] if t_window[0] is not None else t[0]
+    hi = t_window[1] if t_window[1] is not None else t[-1]
+    sel = (t >= lo) & (t <= hi)
+    name = f"CFC {cfc}" if cfc else "filtered"
+    for ax, col, label in ((axes[0], "axial", "axial [g]"), (axes[1], "radial", "radial [g]")):
+        ax.plot(t[sel], np.asarray(accel[f"{col}_raw_g"])[sel], color="#aab7b8", lw=0.4,
+                rasterized=True, label="raw")
+        ax.plot(t[sel], np.asarray(accel[f"{col}_g"])[sel], color=COLORS["accel"], lw=1.1,
+                rasterized=True, label=f"{name} (SAE J211, zero phase)")
+        ax.set_ylabel(label)
+        ax.legend(loc="lower right", fontsize=7)
+    axes[1].set_xlabel("time from water entry [s]")
+    axes[0].set_title(f"Accelerometer: raw and {name} (dense samples drawn as an image)")
+    fig.tight_layout()
     return fig

@@ -1,39 +1,38 @@
-"""HTML and PDF writers of the validation report, byte-reproducible.
+"""The validation report: one HTML page and the PDF typeset from it, byte-reproducible.
 
 :func:`write_report` takes a plain ``ctx`` dict (built by
 :func:`pipeline.stages.report.context`) and writes
 
-- ``report.html``: one self-contained file; figures are embedded as base64
-  PNG, styles inline, no script and no external link;
-- ``report.pdf``: several pages through matplotlib's ``PdfPages`` (summary,
-  figures, comparison tables, assumptions, provenance) with fixed metadata.
+- ``report.html``: one self-contained page from the Jinja2 template
+  ``templates/run_report.html`` (autoescaped): line figures as SVG, camera
+  frames as PNG, all embedded, no script and no external link;
+- ``report.pdf``: the same page typeset by WeasyPrint with the print
+  stylesheet of ``templates/base.html`` (:mod:`pipeline.report.document`):
+  the same sections, tables, figures and verdict in the same order.
 
-Determinism: a fixed matplotlib style (:func:`figures.report_style`), PNG
-metadata without the software version, PDF ``CreationDate`` from
-``SOURCE_DATE_EPOCH`` when set and omitted otherwise, no timestamps or paths.
-Both files are written atomically (temporary file + rename).
+Determinism: a fixed matplotlib style (:func:`figures.report_style`), SVG and
+PNG without dates or software stamps, no timestamps or paths in the page, a
+PDF creation date only from ``SOURCE_DATE_EPOCH``. Both files are written
+atomically (temporary file + rename).
 
 ``ctx`` keys: ``run`` (name, description, synthetic), ``provenance``
 (package_version, inputs [{file, sha256, bytes}], config_text, stages),
-``entry_state`` (source, measured, published), ``comparison`` (the content of
+``entry_state`` (note, measured, published), ``comparison`` (the content of
 comparison.json), ``sim`` (DataFrame), ``mc`` (band dict or None),
 ``track_underwater`` (DataFrame or None), ``onshore_cg`` (dict x_m, y_m or
-None), ``accel`` (DataFrame or None), ``ref_peak`` (value_g, time_s or None),
-``frames`` (camera -> RGB uint8 array), ``assumptions`` (list of str).
+None), ``onshore_samples`` and ``regression`` (the on-shore samples and the
+fitted state, or None), ``accel`` (DataFrame or None), ``accel_cfc``,
+``ref_peak`` (value_g, time_s or None), ``frames`` (camera -> RGB uint8
+array), ``calibrations`` (rows or empty), ``assumptions`` (list of str).
 """
 
 from __future__ import annotations
 
-import base64
-import datetime as _dt
-import html
-import io
 import math
 import os
-from importlib import resources
-from string import Template
 
-from pipeline.ioutil import atomic_path, write_text
+from pipeline.ioutil import write_text
+from pipeline.report import document as D
 from pipeline.report import figures as F
 
 # The model's assumptions and the corrections to the paper, as the report states them.
@@ -94,65 +93,74 @@ def fmt(v, nd: int = 3) -> str:
     return f"{v:.{nd}f}"
 
 
-def _esc(s) -> str:
-    return html.escape(str(s), quote=True)
-
-
 # ---------------------------------------------------------------- figures
 
+CAPTIONS = {
+    "regression": "The on-shore camera's samples of the CG and the slope with the fitted "
+                  "ballistic flight (Eqs. 23-25: constant velocity and gravity for the CG, a "
+                  "constant pitch rate for the slope), and the residuals below. Read the "
+                  "residuals: a pattern (a curve rather than scatter) says the flight was not "
+                  "ballistic over the window; the dashed line is the fitted entry.",
+    "trajectory": "CG trajectory in the simulation's frame (x along the travel, y up, origin at "
+                  "the CG at entry; the dashed line is the free surface). Measured series are "
+                  "displacements from their first sample, placed on the simulated position at that "
+                  "time. Thin lines: Monte Carlo paths over the entry-state uncertainty.",
+    "histories": "Slope angle, CG x and CG y against time, as the paper's Figs. 13-15: the "
+                 "simulation from the measured entry state with its 95 % Monte Carlo band, the "
+                 "reference table and the under-water camera track. Read where the data leave "
+                 "the band, and whether they do so from the start or later.",
+    "slope": "Slope angle below the direction of travel against time from water entry, with the "
+             "95 % band of the Monte Carlo over the entry-state uncertainty.",
+    "slope_error": "Measured minus simulated slope against time. A level offset that is "
+                   "already there at the first sample was built in the first milliseconds of "
+                   "the entry (the impact the model leaves out); a drift after that is the "
+                   "later dynamics. The shaded half-width of the band is what the entry-state "
+                   "uncertainty alone explains.",
+    "loads": "Specific force at the accelerometer station in body axes, simulated (with its band) "
+             "and measured (CFC filtered); the triangle marks the reference peak.",
+    "accel_raw": "The accelerometer's raw samples and the same after the CFC filter named in "
+                 "the legend: the filter removes the structural ringing and the noise; compare "
+                 "the filtered peak with the raw envelope to see that it does not clip the load.",
+    "frames": "One sampled frame from each camera with the detected head, tail and CG drawn.",
+}
+
+
 def build_figures(ctx: dict) -> dict:
-    """Draw the report's figures; returns name -> Figure (caller closes them)."""
+    """Draw the report's figures; returns name -> Figure in the page's order."""
     comp = ctx["comparison"]
     traj = comp.get("trajectory") or {}
-    figs = {
-        "trajectory": F.trajectory_figure(ctx["sim"], traj, ctx.get("mc"), ctx.get("onshore_cg"),
-                                          ctx.get("sim_published")),
-        "slope": F.slope_figure(ctx["sim"], traj, ctx.get("mc"), ctx.get("track_underwater"),
-                                ctx.get("sim_published")),
-        "loads": F.loads_figure(ctx["sim"], ctx.get("mc"), ctx.get("accel"), ctx.get("ref_peak")),
-    }
+    figs = {}
+    if ctx.get("regression") is not None and ctx.get("onshore_samples") is not None:
+        figs["regression"] = F.regression_figure(ctx["onshore_samples"], ctx["regression"])
+    figs["trajectory"] = F.trajectory_figure(ctx["sim"], traj, ctx.get("mc"),
+                                             ctx.get("onshore_cg"), ctx.get("sim_published"))
+    figs["histories"] = F.history_panels_figure(ctx["sim"], traj, ctx.get("mc"))
+    figs["slope"] = F.slope_figure(ctx["sim"], traj, ctx.get("mc"), ctx.get("track_underwater"),
+                                   ctx.get("sim_published"))
+    if traj:
+        figs["slope_error"] = F.slope_error_figure(traj, ctx.get("mc"))
+    figs["loads"] = F.loads_figure(ctx["sim"], ctx.get("mc"), ctx.get("accel"),
+                                   ctx.get("ref_peak"))
+    if ctx.get("accel") is not None and "axial_raw_g" in ctx["accel"]:
+        figs["accel_raw"] = F.accel_raw_figure(ctx["accel"], ctx.get("accel_cfc"))
     if ctx.get("frames"):
         figs["frames"] = F.frame_figure(ctx["frames"])
     return figs
 
 
-def _png_b64(fig) -> str:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    return base64.b64encode(buf.getvalue()).decode("ascii")
-
-
-CAPTIONS = {
-    "trajectory": "CG trajectory in the simulation's frame (x along the travel, y up, origin at "
-                  "the CG at entry; the dashed line is the free surface). Measured series are "
-                  "displacements from their first sample, placed on the simulated position at that "
-                  "time. Thin lines: Monte Carlo paths over the entry-state uncertainty.",
-    "slope": "Slope angle below the direction of travel against time from water entry, with the "
-             "95 % band of the Monte Carlo over the entry-state uncertainty.",
-    "loads": "Specific force at the accelerometer station in body axes, simulated (with its band) "
-             "and measured (CFC filtered); the triangle marks the reference peak.",
-    "frames": "One sampled frame from each camera with the detected head, tail, CG and axis drawn.",
-}
+def figure_entries(ctx: dict, figs: dict) -> dict:
+    """name -> {number, alt, caption, src} for the template, numbered in page order."""
+    out = {}
+    for n, (name, fig) in enumerate(figs.items(), start=1):
+        cap = CAPTIONS[name]
+        if name == "loads" and ctx.get("accel_note"):
+            cap += " " + ctx["accel_note"]
+        src = D.png_uri(fig) if name == "frames" else D.svg_uri(fig)
+        out[name] = D.figure_entry(n, name, cap, src)
+    return out
 
 
 # ---------------------------------------------------------------- HTML
-
-def _table(header, rows, left_cols=1) -> str:
-    out = ["<table>", "<tr>" + "".join(
-        f'<th class="l">{_esc(h)}</th>' if i < left_cols else f"<th>{_esc(h)}</th>"
-        for i, h in enumerate(header)) + "</tr>"]
-    for r in rows:
-        cells = []
-        for i, c in enumerate(r):
-            cls = ' class="l"' if i < left_cols else ""
-            if isinstance(c, tuple):  # (text, css class)
-                cells.append(f'<td class="{c[1]}">{_esc(c[0])}</td>')
-            else:
-                cells.append(f"<td{cls}>{_esc(c)}</td>")
-        out.append("<tr>" + "".join(cells) + "</tr>")
-    out.append("</table>")
-    return "\n".join(out)
-
 
 def entry_rows(ctx: dict) -> list[list[str]]:
     es = ctx["entry_state"]
@@ -267,159 +275,26 @@ def verdict_text(comp: dict) -> tuple[str, str]:
 
 
 def render_html(ctx: dict, figs: dict) -> str:
+    """The report page (``templates/run_report.html``)."""
     run = ctx["run"]
     comp = ctx["comparison"]
-    tpl = Template(resources.files("pipeline.report").joinpath("template.html")
-                   .read_text(encoding="utf-8"))
-
-    def fig_html(name):
-        if name not in figs:
-            return "<p>No camera frame is available for this run (no video stage).</p>"
-        cap = CAPTIONS[name]
-        if name == "loads" and ctx.get("accel_note"):
-            cap += " " + ctx["accel_note"]
-        return (f'<figure><img alt="{name}" src="data:image/png;base64,{_png_b64(figs[name])}">'
-                f"<figcaption>{_esc(cap)}</figcaption></figure>")
-
-    synthetic = ""
-    if run.get("synthetic"):
-        synthetic = ('<p class="note"><b>Synthetic data.</b> The footage and the accelerometer log '
-                     "of this run are a rendering, not a recording (see the run's description "
-                     "above for what was rendered). The comparison checks the pipeline and the "
-                     "model against that rendering.</p>")
     vtext, vclass = verdict_text(comp)
-    es = ctx["entry_state"]
-    ch, crow = comparison_rows(comp)
-    tables = [_table(ch, crow)]
-    prow = peak_rows(comp)
-    if prow:
-        tables.append(_table(["peak", "value [g]", "time [s]", "S - D [g]", "(S - D)/|D|",
-                              "t_S - t_D [s]"], prow))
-    checks = check_rows(comp)
-    not_eval = (comp.get("verdict") or {}).get("not_evaluated") or []
-    checks_html = _table(["check", "tolerance key", "value", "tolerance", "result"], checks)
-    if not_eval:
-        checks_html += f"<p>Not evaluated (no data for them): {_esc(', '.join(not_eval))}.</p>"
-    mc = comp.get("mc") or {}
-    vv_text = (f"<p>Comparison error E = S - D per quantity; validation uncertainty "
-               f"u_val = sqrt(u_num² + u_input² + u_D²). u_input from a Monte Carlo of "
-               f"{_esc(mc.get('n', 0))} simulations over the entry-state covariance "
-               f"(seed {_esc(mc.get('seed', '-'))}); u_num from a run at twice the time step "
-               f"(Richardson, RK4); u_D from the data's scatter about a cubic fit in time. "
-               f"Last column: |E| &lt;= 2 u_val (model error within the validation noise)."
-               + (f" {_esc(mc['n_overturned'])} of the {_esc(mc['n'])} Monte Carlo cases "
-                  f"overturned." if "n_overturned" in mc else "")
-               + "</p>")
+    header, rows = comparison_rows(comp)
     prov = ctx["provenance"]
-    prov_rows = [[i["file"], i["sha256"], str(i["bytes"])] for i in prov["inputs"]]
-    prov_html = (f"<p>waterentry {_esc(prov['package_version'])}; code version "
-                 f"{_esc(prov.get('code_version', '-'))}.</p>"
-                 + _table(["input file", "SHA-256", "bytes"], prov_rows)
-                 + "<p>Run configuration (run.toml):</p><pre>" + _esc(prov["config_text"]) + "</pre>")
-    assumptions = "<ul>" + "".join(f"<li>{_esc(a)}</li>" for a in ctx["assumptions"]) + "</ul>"
-    trows = truth_rows(comp)
-    truth_html = ""
-    if trows:
-        truth_html = ("<h3>Pipeline check against the synthetic truth</h3><p>The run is "
-                      "synthetic: its exact truth tells how well the tracking, the regression and "
-                      "the filter recovered it.</p>"
-                      + _table(["quantity", "measured", "truth", "difference", "note"], trows))
-    return tpl.substitute(
-        truth_section=truth_html,
-        run_name=_esc(run["name"]), run_description=_esc(run.get("description", "")),
-        synthetic_note=synthetic, verdict_class=vclass, verdict_text=_esc(vtext),
-        entry_source=_esc(es.get("note", "")),
-        entry_table=_table(["quantity", "measured ± std", "published", "z = (m - p)/std"],
-                           entry_rows(ctx)),
-        fig_trajectory=fig_html("trajectory"), fig_slope=fig_html("slope"),
-        fig_loads=fig_html("loads"), fig_frames=fig_html("frames"),
-        comparison_tables="\n".join(tables), checks_table=checks_html,
-        vv20_text=vv_text,
-        vv20_table=_table(["quantity", "E", "u_num", "u_input", "u_D", "u_val", "|E| <= 2 u_val"],
-                          vv20_rows(comp)),
-        assumptions=assumptions, provenance=prov_html)
-
-
-# ---------------------------------------------------------------- PDF
-
-def pdf_metadata(run_name: str, version: str) -> dict:
-    """Fixed PDF metadata; CreationDate from SOURCE_DATE_EPOCH when set, else omitted."""
-    md = {"Title": f"Water-entry validation report: {run_name}", "Author": "waterentry",
-          "Subject": "validation of the water-entry model against an experiment run",
-          "Creator": f"waterentry {version}", "Producer": f"waterentry {version}",
-          "CreationDate": None, "ModDate": None}
-    sde = os.environ.get("SOURCE_DATE_EPOCH")
-    if sde and sde.strip().isdigit():
-        md["CreationDate"] = _dt.datetime.fromtimestamp(int(sde), tz=_dt.timezone.utc)
-    return md
-
-
-def _lines_table(header, rows, widths=None) -> list[str]:
-    cols = list(zip(header, *rows)) if rows else [(h,) for h in header]
-    w = widths or [max(len(str(c)) for c in col) for col in cols]
-    out = ["  ".join(str(h).ljust(w[i]) for i, h in enumerate(header)),
-           "  ".join("-" * w[i] for i in range(len(header)))]
-    for r in rows:
-        out.append("  ".join((r[i][0] if isinstance(r[i], tuple) else str(r[i])).ljust(w[i])
-                             for i in range(len(header))))
-    return out
-
-
-def write_pdf(path, ctx: dict, figs: dict) -> None:
-    from matplotlib.backends.backend_pdf import PdfPages
-    import matplotlib.pyplot as plt
-
-    run = ctx["run"]
-    comp = ctx["comparison"]
-    vtext, _ = verdict_text(comp)
-    summary = [f"Run: {run['name']}", run.get("description", ""), ""]
-    if run.get("synthetic"):
-        summary += ["SYNTHETIC DATA: the footage and the accelerometer log are a rendering,",
-                    "not a recording.", ""]
-    summary += [f"Verdict: {vtext}", "", ctx["entry_state"].get("note", ""), ""]
-    if ctx.get("accel_note"):
-        summary += [ctx["accel_note"], ""]
-    summary += _lines_table(["quantity", "measured ± std", "published", "z"], entry_rows(ctx))
-    trows = truth_rows(comp)
-    if trows:
-        summary += ["", "Pipeline check against the synthetic truth:"]
-        summary += _lines_table(["quantity", "measured", "truth", "diff", "note"], trows)
-    ch, crow = comparison_rows(comp)
-    tables = _lines_table(ch, crow) + [""]
-    prow = peak_rows(comp)
-    if prow:
-        tables += _lines_table(["peak", "value g", "time s", "S-D g", "rel", "dt s"], prow) + [""]
-    tables += _lines_table(["check", "key", "value", "tol", "result"], check_rows(comp)) + [""]
-    tables += ["V&V 20: E, u_num, u_input (Monte Carlo), u_D, u_val, |E| <= 2 u_val"]
-    tables += _lines_table(["quantity", "E", "u_num", "u_in", "u_D", "u_val", "within"],
-                           vv20_rows(comp))
-    prov = ctx["provenance"]
-    prov_lines = [f"waterentry {prov['package_version']}, code {prov.get('code_version', '-')}", ""]
-    for i in prov["inputs"]:
-        prov_lines += [i["file"], f"  sha256 {i['sha256']}  ({i['bytes']} bytes)"]
-    prov_lines += ["", "run.toml:"] + prov["config_text"].splitlines()
-    with atomic_path(path) as tmp:
-        with PdfPages(tmp, metadata=pdf_metadata(run["name"], prov["package_version"])) as pdf:
-            pages = [F.text_page("Water-entry validation report", summary, mono=True)]
-            pages += [figs[k] for k in ("trajectory", "slope", "loads", "frames") if k in figs]
-            pages += [F.text_page("Comparison, verdict and V&V 20 uncertainty", tables, mono=True),
-                      F.text_page("Model assumptions and corrections to the paper",
-                                  _wrap(ctx["assumptions"])),
-                      F.text_page("Provenance", prov_lines, mono=True)]
-            for fig in pages:
-                pdf.savefig(fig)
-            for fig in pages:
-                if fig not in figs.values():
-                    plt.close(fig)
-
-
-def _wrap(items, width=100) -> list[str]:
-    import textwrap
-    out = []
-    for it in items:
-        w = textwrap.wrap(it, width)
-        out += ["- " + w[0]] + ["  " + s for s in w[1:]] if w else []
-    return out
+    return D.render(
+        "run_report.html", title="Water-entry validation report",
+        short_title=f"Water-entry validation report: {run['name']}",
+        page_label=run["name"], run=run, verdict_text=vtext, verdict_class=vclass,
+        entry_note=ctx["entry_state"].get("note", ""), entry_rows=entry_rows(ctx),
+        truth_rows=truth_rows(comp), figs=figure_entries(ctx, figs),
+        comparison_header=header, comparison_rows=rows, peak_rows=peak_rows(comp),
+        check_rows=check_rows(comp),
+        not_evaluated=(comp.get("verdict") or {}).get("not_evaluated") or [],
+        mc=comp.get("mc") or {}, vv20_rows=vv20_rows(comp), assumptions=ctx["assumptions"],
+        provenance=prov,
+        provenance_rows=[[i["file"], (i["sha256"], "mono"), str(i["bytes"])]
+                         for i in prov["inputs"]],
+        calibrations=ctx.get("calibrations") or [])
 
 
 def _readable(path) -> None:
@@ -430,17 +305,17 @@ def _readable(path) -> None:
 
 
 def write_report(ctx: dict, html_path, pdf_path) -> None:
-    """Write report.html and report.pdf atomically (figures drawn once)."""
+    """Write report.html and report.pdf (typeset from the same page) atomically."""
     import matplotlib.pyplot as plt
 
     with F.report_style():
         figs = build_figures(ctx)
         try:
             text = render_html(ctx, figs)
-            write_pdf(pdf_path, ctx, figs)
-            write_text(html_path, text)
         finally:
             for f in figs.values():
                 plt.close(f)
+    D.write_pdf(text, pdf_path)
+    write_text(html_path, text)
     _readable(pdf_path)
     _readable(html_path)

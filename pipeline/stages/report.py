@@ -56,21 +56,31 @@ def _tracks(cfg: RunConfig, paths: C.Paths, es: dict) -> tuple:
         track_uw = pd.DataFrame({"t_s": tr["t_s"] - C.track_shift_s(es),
                                  "slope_deg": tr["slope_deg"]})
     on = paths.p(C.track("onshore"))
+    samples = fit = None
     if es.get("source") == "measured" and on.is_file():
         tr = C.read_track_ok(on, "on-shore track")
         cam = cfg.camera("onshore")
         onshore = {"x_m": cam.travel * (tr["cg_x_mm"].to_numpy(float) - es["x_mm"]) / 1e3,
                    "y_m": (tr["cg_y_mm"].to_numpy(float) - es["y_mm"]) / 1e3}
-    return track_uw, onshore
+        t = tr["t_s"].to_numpy(float)
+        sel = (t >= es["t_first_s"] - 1e-9) & (t <= es["t_last_s"] + 1e-9)
+        samples = {k: tr[k].to_numpy(float)[sel] for k in ("t_s", "cg_x_mm", "cg_y_mm",
+                                                            "slope_deg")}
+        fit = {k: float(es[k]) for k in ("t_in_s", "x_mm", "y_mm", "vx_ms", "vy_ms",
+                                         "theta_deg", "omega_degs", "g_ms2")}
+        fit["travel"] = cam.travel
+    return track_uw, onshore, samples, fit
 
 
 def _accel(cfg: RunConfig, paths: C.Paths, t_end_s: float) -> tuple:
     acc = cfg.accelerometer
     if acc is None:
-        return None, "No accelerometer in this run: the simulated specific force is at the CG."
-    note = ""
+        return (None, "No accelerometer in this run: the simulated specific force is at the CG.",
+                None)
+    note, cfc = "", None
     if paths.p(C.ACCEL_SUMMARY).is_file():
         sm = read_json(paths.p(C.ACCEL_SUMMARY), "accelerometer summary")
+        cfc = sm.get("cfc")
         note = (f"Accelerometer {sm.get('mcap', '')} ({sm.get('encoding', '')}, "
                 f"{sm.get('message_count', '-')} messages at {sm.get('sample_rate_hz', 0):.0f} Hz), "
                 f"station {acc.sensor_from_tail_m:g} m from the tail, filtered "
@@ -80,7 +90,7 @@ def _accel(cfg: RunConfig, paths: C.Paths, t_end_s: float) -> tuple:
     if paths.p(C.ACCEL).is_file():
         table = C.read_accel(paths.p(C.ACCEL))
         table = table[(table["t_s"] >= -0.01) & (table["t_s"] <= t_end_s)]
-    return table, note
+    return table, note, cfc
 
 
 def _entry_note(es: dict) -> str:
@@ -100,8 +110,8 @@ def context(cfg: RunConfig, paths: C.Paths) -> dict:
     sim_pub = None
     if measured and paths.p(C.SIM_PUBLISHED).is_file():
         sim_pub = C.read_sim(paths.p(C.SIM_PUBLISHED))
-    track_uw, onshore = _tracks(cfg, paths, es)
-    accel, accel_note = _accel(cfg, paths, float(sim["t_s"].iloc[-1]))
+    track_uw, onshore, samples, fit = _tracks(cfg, paths, es)
+    accel, accel_note, accel_cfc = _accel(cfg, paths, float(sim["t_s"].iloc[-1]))
     frames = {}
     for name in C.CAMERAS:
         p = paths.p(C.frame(name))
@@ -118,7 +128,8 @@ def context(cfg: RunConfig, paths: C.Paths) -> dict:
         "comparison": read_json(paths.p(C.COMPARISON), "comparison"),
         "sim": sim, "sim_published": sim_pub, "mc": _mc(paths),
         "track_underwater": track_uw,
-        "onshore_cg": onshore, "accel": accel, "accel_note": accel_note, "ref_peak": ref_peak,
+        "onshore_cg": onshore, "onshore_samples": samples, "regression": fit,
+        "accel": accel, "accel_note": accel_note, "accel_cfc": accel_cfc, "ref_peak": ref_peak,
         "frames": frames,
         "assumptions": ASSUMPTIONS,
     }

@@ -13,6 +13,7 @@ from pipeline import studies_report as rep
 from pipeline.errors import InputError
 from pipeline.ioutil import write_csv, write_json
 from pipeline.model import control
+from pipeline.model.conventions import slope_to_aero
 from pipeline.progress import Progress
 from pipeline.studies.cases import CaseSet, simulate_cases, summarise
 from pipeline.studies.output import (_clean_out, _plot_cases, _provenance, _provenance_block,
@@ -296,11 +297,9 @@ def write_optimize(out_dir, res: OptimizeResult) -> list[Path]:
     title = (f"Optimal initial pitch rate (Eq. 26), {res.setup.speed_ms:g} m/s, "
              f"slope {res.setup.slope_deg:g}°")
     text = _optimize_blocks(res) + [_provenance_block()]
-    pngs = rep.write_pngs_and_pdf(out, title, text, make_figures)
+    pngs = rep.write_study(out, title, text, make_figures,
+                           lambda stem: f"Optimal initial pitch rate: {rep.caption(stem, 24)}")
     written += [out / f"{stem}.png" for stem, _ in pngs]
-    blocks = text + [("png", f"Optimal initial pitch rate: {rep.caption(stem, 24)}", data)
-                     for stem, data in pngs]
-    rep.write_html(out / "index.html", title, blocks)
     params = {"alphas_deg": res.alphas_deg, "T_s": res.T_s, "objective": res.objective,
               "tol_rads": res.tol_rads, "grid": int(res.grids[0].x.size) if res.grids else 0,
               "brent": res.brent is not None, **res.setup.describe()}
@@ -320,6 +319,15 @@ def _optimize_blocks(res: OptimizeResult) -> list[tuple]:
              r.objective_deg, r.full_immersion_time_s, r.paper_omega_project_rads,
              r.minus_paper_rads, r.grid_unimodal]
             for r in res.table2.itertuples(index=False)]
+    # the same rows in the paper's own signs (aerodynamic convention), beside its values
+    t2 = res.table2
+    a_aero, w_aero = slope_to_aero(t2["alpha0_deg"].to_numpy(float),
+                                   t2["omega_opt_rads"].to_numpy(float))
+    _, w_paper = slope_to_aero(t2["alpha0_deg"].to_numpy(float),
+                               t2["paper_omega_project_rads"].to_numpy(float))
+    cols_aero = ["α0 [°] (paper's signs)", "ω0* here [rad/s] (paper's signs)",
+                 "ω0* paper's Table 2 [rad/s]", "here − paper [rad/s]"]
+    rows_aero = [[a + 0.0, w, p, w - p] for a, w, p in zip(a_aero, w_aero, w_paper)]
     blocks = [
         ("p", f"Entry at {s.speed_ms:g} m/s with a slope angle of {s.slope_deg:g}°, {s.source}, "
               f"step {s.dt_s:g} s, wetted length {s.wetted}. Objective U(ω0) = {obj}; search "
@@ -329,7 +337,11 @@ def _optimize_blocks(res: OptimizeResult) -> list[tuple]:
               "Table 2 uses the opposite signs for both; its values appear here mapped, "
               "(α, ω) → (−α, −ω)."),
         ("h2", "Table 2"),
+        ("p", "In the project's slope convention:"),
         ("table", cols, rows),
+        ("p", "The same optima in the paper's sign convention (aerodynamic: α > 0 nose above "
+              "the velocity, ω > 0 nose-up), beside the paper's Table 2:"),
+        ("table", cols_aero, rows_aero),
         ("p", f"d(ω0*)/d(α0) by least squares: {res.slope_rads_per_deg:.4f} (rad/s)/° "
               f"(paper: {paper_slope_project():.4f}, same sign in both conventions)."),
     ]

@@ -70,12 +70,10 @@ def write_sweep(out_dir, res: SweepResult) -> list[Path]:
     title = f"Water-entry study: {prefix.lower()} ({res.setup.speed_ms:g} m/s, " \
             f"slope {res.setup.slope_deg:g}°)"
     text = _sweep_blocks(res) + [_provenance_block()]
-    pngs = rep.write_pngs_and_pdf(out, title, text,
-                                  lambda: rep.case_figures(plot_cases, prefix))
-    written += [out / f"{stem}.png" for stem, _ in pngs]
     first = 16 if res.kind == "alpha" else 20
-    blocks = text + [("png", f"{prefix}: {rep.caption(stem, first)}", data) for stem, data in pngs]
-    rep.write_html(out / "index.html", title, blocks)
+    pngs = rep.write_study(out, title, text, lambda: rep.case_figures(plot_cases, prefix),
+                           lambda stem: f"{prefix}: {rep.caption(stem, first)}")
+    written += [out / f"{stem}.png" for stem, _ in pngs]
     params = {"kind": res.kind, "values": res.values, "t_end_s": res.t_end_s,
               **res.setup.describe()}
     write_json(out / "provenance.json", _provenance("sweep", params))
