@@ -41,13 +41,8 @@ def render(template: str, **ctx) -> str:
     ctx.setdefault("short_title", ctx.get("title", ""))
     ctx.setdefault("page_label", "")
     created = source_date()
-    html = _ENV.get_template(template).render(**ctx)
-    if created is not None:
-        stamp = created.strftime("%Y-%m-%dT%H:%M:%SZ")
-        html = html.replace("<meta name=\"author\"",
-                            f"<meta name=\"dcterms.created\" content=\"{stamp}\">\n"
-                            f"<meta name=\"author\"", 1)
-    return html
+    ctx.setdefault("created", created.strftime("%Y-%m-%dT%H:%M:%SZ") if created else None)
+    return _ENV.get_template(template).render(**ctx)
 
 
 def source_date() -> _dt.datetime | None:
