@@ -7,10 +7,12 @@ entry-state issue (speed 0.5 %, slope 0.2 deg, pitch rate 2 deg/s) and the
 accelerometer target (peak within 2 %) of the same issue.
 """
 
+import io
 import json
 import math
 
 import pytest
+from pypdf import PdfReader
 
 from pipeline.cli import main
 
@@ -81,7 +83,11 @@ def test_report_shows_the_numbers(validated, run_dir):
     tk = comp["truth"]["entry_state"]["keys"]["vx_ms"]
     assert f"{tk['measured']:.4f}" in html
     pdf = (root / "reports" / run_dir.name / "report.pdf").read_bytes()
-    assert pdf.startswith(b"%PDF") and pdf.count(b"/Type /Page\n") + pdf.count(b"/Type /Page ") >= 6
+    assert pdf.startswith(b"%PDF")
+    reader = PdfReader(io.BytesIO(pdf))
+    assert len(reader.pages) >= 6
+    text = "".join(p.extract_text() for p in reader.pages)
+    assert f"{ref['slope_rms_deg']:.2f}" in text and "Pipeline check against the synthetic truth" in text
 
 
 def test_reproducible_bytes(validated, run_dir, tmp_path):
