@@ -25,6 +25,7 @@ COMMANDS = {
     "entry-state": ("entry_state", "regress an on-shore track to the water-entry state"),
     "accel": ("accel", "read, filter and summarise an accelerometer MCAP log"),
     "validate": ("validate", "run the whole pipeline on a run folder and write the report"),
+    "campaign": ("campaign", "validate many runs as Dask tasks and write one report across them"),
     "sweep": ("sweep", "parametric study of initial angle of attack or pitch rate"),
     "optimize": ("optimize", "optimal initial pitch rate for zero angle of attack (Eq. 26)"),
 }

@@ -1,0 +1,19 @@
+"""A test campaign: many runs validated as Dask tasks, one report across them.
+
+- :mod:`~pipeline.campaign.cluster`: the Dask client, a ``LocalCluster`` of
+  worker processes or an existing scheduler;
+- :mod:`~pipeline.campaign.runs`: one run's validation as a task and what the
+  campaign keeps of it (entry state, verdict, metrics, histories), its failure
+  as a one-line error;
+- :mod:`~pipeline.campaign.report`: the campaign's page and PDF.
+
+Every run keeps its own processed folder and cache (``ROOT/data/processed/
+<run>/``): a rerun with nothing changed does no work. The run folders and
+ROOT must be on storage every worker sees (a shared file system when the
+scheduler is on other machines).
+"""
+
+from pipeline.campaign.cluster import open_client
+from pipeline.campaign.runs import RunOutcome, campaign_summary, run_campaign, validate_task
+
+__all__ = ["RunOutcome", "campaign_summary", "open_client", "run_campaign", "validate_task"]

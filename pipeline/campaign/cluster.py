@@ -1,0 +1,60 @@
+"""The Dask client of a campaign or a study: local worker processes or a scheduler."""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+
+from pipeline.errors import InputError
+
+CONNECT_TIMEOUT_S = 5.0
+
+
+@contextlib.contextmanager
+def open_client(workers: int | None = None, scheduler: str | None = None,
+                timeout_s: float = CONNECT_TIMEOUT_S):
+    """A ``dask.distributed.Client``: to the scheduler at ``scheduler``, else to a
+    ``LocalCluster`` of ``workers`` single-threaded worker processes (default:
+    the usable cores). Workers are not daemonic, so a run's own forked helpers
+    (the on-shore tracker's second half) still work inside them.
+
+    Raises InputError (one line) when the scheduler does not answer within
+    ``timeout_s``."""
+    import dask
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None and workers is not None:
+        raise InputError("give either a scheduler address or a worker count, not both")
+    with dask.config.set({"distributed.worker.daemon": False,
+                          "distributed.admin.tick.limit": "10s"}):
+        if scheduler is not None:
+            try:
+                client = Client(scheduler, timeout=timeout_s, set_as_default=False)
+            except (OSError, TimeoutError) as exc:
+                raise InputError(f"scheduler {scheduler}: no Dask scheduler answered within "
+                                 f"{timeout_s:g} s ({type(exc).__name__})") from None
+            except ValueError as exc:
+                raise InputError(f"scheduler {scheduler}: not a scheduler address ({exc})") from None
+            with client:
+                yield client
+            return
+        n = workers if workers is not None else default_workers()
+        if n < 1:
+            raise InputError(f"the worker count must be at least 1, got {n}")
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+        try:
+            with Client(cluster, set_as_default=False) as client:
+                yield client
+        finally:
+            cluster.close()
+
+
+def default_workers() -> int:
+    """The usable cores (the CPU affinity where the platform tells it)."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:
+        return max(1, os.cpu_count() or 1)
