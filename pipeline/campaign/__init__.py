@@ -1,7 +1,6 @@
 """A test campaign: many runs validated as Dask tasks, one report across them.
 
-- :mod:`~pipeline.campaign.cluster`: the Dask client, a ``LocalCluster`` of
-  worker processes or an existing scheduler;
+- the Dask client: :func:`pipeline.parallel.open_client`;
 - :mod:`~pipeline.campaign.runs`: one run's validation as a task and what the
   campaign keeps of it (entry state, verdict, metrics, histories), its failure
   as a one-line error;
@@ -13,7 +12,6 @@ ROOT must be on storage every worker sees (a shared file system when the
 scheduler is on other machines).
 """
 
-from pipeline.campaign.cluster import open_client
 from pipeline.campaign.runs import RunOutcome, campaign_summary, run_campaign, validate_task
 
-__all__ = ["RunOutcome", "campaign_summary", "open_client", "run_campaign", "validate_task"]
+__all__ = ["RunOutcome", "campaign_summary", "run_campaign", "validate_task"]

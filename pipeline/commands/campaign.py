@@ -19,7 +19,8 @@ import json
 import sys
 from pathlib import Path
 
-from pipeline.campaign import campaign_summary, open_client, run_campaign
+from pipeline.campaign import campaign_summary, run_campaign
+from pipeline.parallel import open_client
 from pipeline.campaign.report import write_campaign_report
 from pipeline.errors import InputError
 from pipeline.ioutil import write_text

@@ -15,6 +15,7 @@ from pipeline import adapter
 from pipeline.config import RunConfig
 from pipeline.errors import InputError
 from pipeline.ioutil import write_csv, write_json
+from pipeline.parallel import map_chunks, open_client
 from pipeline.stages import catalog as C
 from pipeline.stages.data import data_inputs, data_sources, peak_sign
 from pipeline.stages.entry_state import MC_KEYS, covariance
@@ -26,6 +27,7 @@ MC_COLUMNS = ("x_m", "y_m", "theta_deg", "axial_g", "radial_g")
 MC_RECORD_EVERY = 5  # Monte Carlo records every 5th step (0.5 ms at dt = 1e-4 s)
 MC_PATHS = 40        # sampled paths kept for the trajectory figure
 PATH_STEP = 4        # every 4th record of a kept path
+MAX_CASES_PER_TASK = 5000  # memory of one Dask task's records
 
 
 def applies(n: int, es: dict) -> bool:
@@ -79,8 +81,27 @@ def peak_spreads(t: np.ndarray, cols: dict, sign: int) -> dict:
     return peaks
 
 
-def monte_carlo(cfg: RunConfig, es: dict, data: dict, n: int, seed: int):
-    """Entry-state covariance -> N simulations -> (band table, paths table, summary)."""
+def columns_of_runs(cfg: RunConfig, states: np.ndarray):
+    """(t [s], {column: (N, T)}, overturned (N,)) of the sampled entry states."""
+    res = simulate_states(cfg, states, record_every=MC_RECORD_EVERY)
+    return (np.asarray(res.t_s, float), {c: np.asarray(res[c], float) for c in MC_COLUMNS},
+            np.asarray(res.overturned, bool))
+
+
+def sample_runs(cfg: RunConfig, states: np.ndarray, client=None):
+    """:func:`columns_of_runs` in this process, or cut into Dask tasks on ``client``
+    (the same values: each case is integrated on its own)."""
+    if client is None:
+        return columns_of_runs(cfg, states)
+    parts = map_chunks(client, columns_of_runs, len(states),
+                       lambda a, b: (cfg, states[a:b]), max_chunk=MAX_CASES_PER_TASK)
+    return (parts[0][0], {c: np.concatenate([p[1][c] for p in parts]) for c in MC_COLUMNS},
+            np.concatenate([p[2] for p in parts]))
+
+
+def monte_carlo(cfg: RunConfig, es: dict, data: dict, n: int, seed: int, client=None):
+    """Entry-state covariance -> N simulations -> (band table, paths table, summary);
+    with a Dask ``client`` the simulations are split into tasks."""
     import pandas as pd
 
     mc = covariance(es)
@@ -88,9 +109,7 @@ def monte_carlo(cfg: RunConfig, es: dict, data: dict, n: int, seed: int):
         raise InputError("the entry state has no covariance and no *_std keys")
     mean, cov = mc
     samples = sample_entry_states(mean, cov, n, seed=seed)
-    res = simulate_states(cfg, samples, record_every=MC_RECORD_EVERY)
-    t = np.asarray(res.t_s, float)
-    cols = {c: np.asarray(res[c], float) for c in MC_COLUMNS}
+    t, cols, overturned = sample_runs(cfg, samples, client)
     table = {"t_s": t}
     for c, v in cols.items():
         b = band(v)
@@ -103,7 +122,7 @@ def monte_carlo(cfg: RunConfig, es: dict, data: dict, n: int, seed: int):
     summary = {
         "n": int(n), "seed": int(seed), "keys": list(MC_KEYS), "mean": mean, "cov": cov,
         "record_every": MC_RECORD_EVERY,
-        "n_overturned": int(np.count_nonzero(res.overturned)),
+        "n_overturned": int(np.count_nonzero(overturned)),
         "final_theta_deg": {"p2_5": np.percentile(cols["theta_deg"][:, -1], 2.5),
                             "p97_5": np.percentile(cols["theta_deg"][:, -1], 97.5)},
         "sources": source_spreads(t, cols, data), "peaks": peak_spreads(t, cols, peak_sign(cfg)),
@@ -118,7 +137,11 @@ def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
     def run():
         es = C.read_entry_state(paths)
         data = data_sources(cfg, es, paths)  # read the data first: a bad file fails before any write
-        table, pth, summary = monte_carlo(cfg, es, data, opts.mc, opts.seed)
+        if opts.workers is None and opts.scheduler is None:
+            table, pth, summary = monte_carlo(cfg, es, data, opts.mc, opts.seed)
+        else:
+            with open_client(opts.workers, opts.scheduler) as client:
+                table, pth, summary = monte_carlo(cfg, es, data, opts.mc, opts.seed, client)
         write_csv(outputs["band"], table)
         write_csv(outputs["paths"], pth)
         write_json(outputs["summary"], summary)

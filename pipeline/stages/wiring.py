@@ -35,6 +35,8 @@ class Options:
     force: bool = False
     quiet: bool = False
     cfc: int | None = None
+    workers: int | None = None      # the Monte Carlo on this many local Dask workers
+    scheduler: str | None = None    # ... or on an existing Dask scheduler
 
 
 @dataclass

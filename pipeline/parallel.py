@@ -1,4 +1,12 @@
-"""The Dask client of a campaign or a study: local worker processes or a scheduler."""
+"""Work across processes and machines with Dask (``dask.distributed``).
+
+:func:`open_client` gives the client of a campaign, a study or a Monte Carlo:
+a ``LocalCluster`` of worker processes, or an existing scheduler.
+:func:`map_chunks` cuts the cases of one batch into contiguous chunks, runs
+each as one task and returns the chunks' results in order; the callers
+combine them (each case is integrated on its own, so the values do not
+depend on the split).
+"""
 
 from __future__ import annotations
 
@@ -58,3 +66,27 @@ def default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:
         return max(1, os.cpu_count() or 1)
+
+
+def chunk_bounds(n: int, parts: int) -> list[tuple[int, int]]:
+    """Contiguous [start, stop) bounds of ``n`` cases in ``parts`` near-equal chunks."""
+    parts = max(1, min(int(parts), n))
+    edges = [round(k * n / parts) for k in range(parts + 1)]
+    return [(a, b) for a, b in zip(edges[:-1], edges[1:]) if b > a]
+
+
+def workers_of(client) -> int:
+    return max(1, len(client.scheduler_info().get("workers", {})))
+
+
+def map_chunks(client, fn, n: int, make_args, chunks_per_worker: int = 2,
+               max_chunk: int | None = None) -> list:
+    """``fn(*make_args(start, stop))`` for contiguous chunks of ``n`` cases as Dask
+    tasks; the results in chunk order. ``max_chunk`` caps the cases of one task
+    (memory)."""
+    parts = workers_of(client) * chunks_per_worker
+    if max_chunk:
+        parts = max(parts, -(-n // max_chunk))
+    futures = [client.submit(fn, *make_args(a, b), pure=False)
+               for a, b in chunk_bounds(n, parts)]
+    return client.gather(futures)
