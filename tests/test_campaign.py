@@ -110,3 +110,22 @@ def test_bad_options(tmp_path, capsys):
     assert main(["campaign", str(runs[0]), str(runs[0]), "--out", str(tmp_path / "o")]) == 2
     assert "two runs named" in capsys.readouterr().err
     assert main(["campaign", str(runs[0]), "--out", str(tmp_path / "o"), "--workers", "0"]) == 2
+
+
+def test_monte_carlo_and_sweep_as_tasks_give_the_same_bytes(tmp_path):
+    # the validate Monte Carlo and a sweep split into Dask tasks on 2 worker processes
+    run = _runs(tmp_path)[0][0]
+    for root, extra in ((tmp_path / "one", []), (tmp_path / "two", ["--workers", "2"])):
+        assert main(["validate", str(run), "--root", str(root), "--mc", "24", "--quiet",
+                     *extra]) == 0
+    for name in ("mc_band.csv", "mc_paths.csv", "mc_summary.json", "comparison.json"):
+        a = (tmp_path / "one/data/processed" / run.name / name).read_bytes()
+        b = (tmp_path / "two/data/processed" / run.name / name).read_bytes()
+        assert a == b, name
+    for out, extra in ((tmp_path / "s1", []), (tmp_path / "s2", ["--workers", "2"])):
+        assert main(["sweep", "--speed", "20", "--slope", "60", "--alpha", "0,10,-10",
+                     "--dt", "1e-3", "--t-end", "0.1", "--out", str(out), "--quiet",
+                     *extra]) == 0
+    assert (tmp_path / "s1/summary.csv").read_bytes() == (tmp_path / "s2/summary.csv").read_bytes()
+    for p in sorted((tmp_path / "s1/cases").iterdir()):
+        assert p.read_bytes() == (tmp_path / "s2/cases" / p.name).read_bytes()

@@ -9,6 +9,7 @@ import numpy as np
 
 from pipeline import adapter
 from pipeline.errors import InputError
+from pipeline.parallel import map_chunks
 from pipeline.model import BatchResult, EntryState, simulate, simulate_batch
 from pipeline.studies.setup import StudySetup
 
@@ -124,6 +125,33 @@ def simulate_cases(setup: StudySetup, alpha0_deg, omega0_degs, t_end_s: float,
         names = [case_name(a, w) for a, w in zip(a0, w0)]
     res = _call_model(setup, a0, w0, t_end_s)
     return _caseset_from_model(res, a0, w0, names)
+
+
+def concat_cases(parts: list[CaseSet]) -> CaseSet:
+    """Case sets of the same time grid, one after the other (chunks of one batch)."""
+    first = parts[0]
+    cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
+    opt = lambda name: (None if getattr(first, name) is None else cat(name))  # noqa: E731
+    return CaseSet(t_s=first.t_s, x_m=cat("x_m"), depth_m=cat("depth_m"),
+                   slope_deg=cat("slope_deg"), alpha_deg=cat("alpha_deg"),
+                   omega_degs=cat("omega_degs"), alpha0_deg=cat("alpha0_deg"),
+                   omega0_degs=cat("omega0_degs"), t_full_s=cat("t_full_s"),
+                   alpha_full_deg=cat("alpha_full_deg"),
+                   names=[n for p in parts for n in p.names],
+                   extra={k: np.concatenate([p.extra[k] for p in parts]) for k in first.extra},
+                   t_overturn_s=opt("t_overturn_s"), overturn_dir_model=opt("overturn_dir_model"))
+
+
+def simulate_cases_on(client, setup: StudySetup, alpha0_deg, omega0_degs, t_end_s: float,
+                      names: list[str] | None = None) -> CaseSet:
+    """:func:`simulate_cases` cut into Dask tasks on ``client`` (the same values)."""
+    a0 = np.atleast_1d(np.asarray(alpha0_deg, float))
+    w0 = np.atleast_1d(np.asarray(omega0_degs, float))
+    a0, w0 = (v.copy() for v in np.broadcast_arrays(a0, w0))
+    names = names or [case_name(a, w) for a, w in zip(a0, w0)]
+    parts = map_chunks(client, simulate_cases, a0.size,
+                       lambda i, j: (setup, a0[i:j], w0[i:j], t_end_s, names[i:j]))
+    return concat_cases(parts)
 
 
 def model_body(setup: StudySetup):

@@ -14,6 +14,7 @@ from pipeline.errors import InputError
 from pipeline.ioutil import write_csv, write_json
 from pipeline.model import control
 from pipeline.model.conventions import slope_to_aero
+from pipeline.parallel import map_chunks
 from pipeline.progress import Progress
 from pipeline.studies.cases import CaseSet, simulate_cases, summarise
 from pipeline.studies.output import (_clean_out, _plot_cases, _provenance, _provenance_block,
@@ -96,13 +97,14 @@ class ObjectivePool:
     manager; create it before starting threads (the workers are forked).
     """
 
-    def __init__(self, setup: StudySetup, workers: int = 1):
+    def __init__(self, setup: StudySetup, workers: int = 1, client=None):
         self.setup = setup
         self.workers = max(1, int(workers))
+        self.client = client        # a Dask client: the chunks are its tasks instead
         self._pool = None
 
     def __enter__(self):
-        if self.workers > 1:
+        if self.workers > 1 and self.client is None:
             import multiprocessing as mp
 
             try:
@@ -124,6 +126,10 @@ class ObjectivePool:
     def __call__(self, alpha0_deg, omega0_rads, T_s: float, objective: str) -> np.ndarray:
         a0 = np.atleast_1d(np.asarray(alpha0_deg, float))
         w0 = np.atleast_1d(np.asarray(omega0_rads, float))
+        if self.client is not None and a0.size >= 2:
+            return np.concatenate(map_chunks(
+                self.client, objective_batch, a0.size,
+                lambda i, j: (self.setup, a0[i:j], w0[i:j], T_s, objective)))
         if self._pool is None or a0.size < 2:
             return objective_batch(self.setup, a0, w0, T_s, objective)
         k = min(self.workers, a0.size)
@@ -146,11 +152,12 @@ def default_workers() -> int:
 def run_optimize(setup: StudySetup, alphas_deg: list[float], T_s: float = 0.2,
                  objective: str = "immersion", tol_rads: float = control.PAPER_TOL_RADS,
                  grid: int = 41, brent: bool = True, progress: bool = True,
-                 workers: int | None = None) -> OptimizeResult:
+                 workers: int | None = None, client=None) -> OptimizeResult:
     """Eq. 26 for each alpha0: golden section and Brent in lockstep, grid check, re-simulation.
 
     workers : processes sharing each round of evaluations (default
-    :func:`default_workers`); the results do not depend on it.
+    :func:`default_workers`); client : a Dask client whose tasks share them
+    instead. The results depend on neither.
     """
     workers = default_workers() if workers is None else workers
     a, b = control.bounds_for_horizon(T_s)
@@ -158,7 +165,7 @@ def run_optimize(setup: StudySetup, alphas_deg: list[float], T_s: float = 0.2,
     rounds = None
     if 0 < tol_rads < b - a:
         rounds = 3 + math.ceil(math.log(tol_rads / (b - a)) / math.log(control.GOLDEN_HIGH))
-    with ObjectivePool(setup, workers) as pool, \
+    with ObjectivePool(setup, workers, client) as pool, \
             Progress(rounds, "Eq. 26 search rounds", enabled=progress) as bar:
         return _run_optimize(setup, alphas_deg, T_s, objective, tol_rads, grid, brent, pool, bar)
 

@@ -11,7 +11,7 @@ import numpy as np
 from pipeline import studies_report as rep
 from pipeline.errors import InputError
 from pipeline.ioutil import write_json
-from pipeline.studies.cases import CaseSet, simulate_cases, summarise
+from pipeline.studies.cases import CaseSet, simulate_cases, simulate_cases_on, summarise
 from pipeline.studies.output import (_clean_out, _plot_cases, _provenance, _provenance_block,
                                      _write_cases_and_summary)
 from pipeline.studies.setup import StudySetup
@@ -28,11 +28,12 @@ class SweepResult:
 
 
 def run_sweep(setup: StudySetup, kind: str, values: list[float], alpha0_deg: float = 0.0,
-              omega0_degs: float = 0.0, t_end_s: float = 0.2) -> SweepResult:
+              omega0_degs: float = 0.0, t_end_s: float = 0.2, client=None) -> SweepResult:
     """The paper's study of alpha0 (``kind="alpha"``) or omega0 (``kind="omega"``).
 
     values : alpha0 [deg] or omega0 [deg/s]; the other initial condition is fixed.
-    All cases are integrated in one call (no progress bar: a few seconds at most).
+    All cases are integrated in one call (no progress bar: a few seconds at most),
+    or, with a Dask ``client``, cut into tasks (the same values).
     """
     if kind not in ("alpha", "omega"):
         raise ValueError(f"unknown sweep kind {kind!r}")
@@ -47,7 +48,8 @@ def run_sweep(setup: StudySetup, kind: str, values: list[float], alpha0_deg: flo
         a0, w0 = np.full_like(v, alpha0_deg), v
     if np.any(np.abs(a0) >= 90):
         raise InputError(f"initial angles of attack must be within (-90, 90) deg, got {values}")
-    cs = simulate_cases(setup, a0, w0, t_end_s)
+    cs = (simulate_cases(setup, a0, w0, t_end_s) if client is None
+          else simulate_cases_on(client, setup, a0, w0, t_end_s))
     return SweepResult(setup=setup, kind=kind, values=list(map(float, values)), t_end_s=t_end_s,
                        cases=cs, summary=summarise(cs))
 
