@@ -19,6 +19,7 @@ from mcap.writer import CompressionType, Writer
 
 from pipeline.cli import main
 from pipeline.onset import OnsetParams, detect_impact_onset
+from test_accel_cli import RUN_TOML as ACCEL_RUN_TOML
 
 FS = 20_000.0
 G0 = 9.80665
@@ -123,17 +124,7 @@ def test_params_are_honoured():
 
 # --------------------------------------------------------------------------- CLI
 
-RUN_TOML = """[run]
-name = "onset"
-[vehicle]
-length_m = 2.0
-mass_kg = 65.1
-cg_from_tail_m = 1.08
-pitch_inertia_kgm2 = 33.56
-[accelerometer]
-mcap = "accel.mcap"
-sensor_from_tail_m = 1.75
-"""
+RUN_TOML = ACCEL_RUN_TOML.format(cfc="")
 
 
 def write_two_topic_mcap(path, t, ax, ay):

@@ -21,7 +21,6 @@ from pathlib import Path
 
 from pipeline.campaign import campaign_summary, run_campaign
 from pipeline.parallel import open_client
-from pipeline.campaign.report import write_campaign_report
 from pipeline.errors import InputError
 from pipeline.ioutil import write_text
 from pipeline.stages import DEFAULT_MC, DEFAULT_SEED
@@ -64,6 +63,8 @@ def run(args) -> int:
                f"LocalCluster, {len(client.scheduler_info()['workers'])} worker processes")
         outcomes = run_campaign(client, args.run_dirs, root, args.mc, args.seed, args.force,
                                 quiet=args.quiet)
+    from pipeline.campaign.report import write_campaign_report  # matplotlib: when it writes
+
     summary = campaign_summary(outcomes, how)
     args.out.mkdir(parents=True, exist_ok=True)
     write_text(args.out / "campaign.json", json.dumps(summary, indent=1) + "\n")

@@ -53,6 +53,16 @@ def report_style():
         yield
 
 
+def _finish(fig, ax, ylabel: str, title: str, legend_loc: str):
+    """Time axis, labels, legend and layout of a one-axes figure against time."""
+    ax.set_xlabel("time from water entry [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(loc=legend_loc, fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 def _band(ax, t, lo, hi, label="simulation 95 % band (Monte Carlo)"):
     ax.fill_between(t, lo, hi, color=COLORS["band"], alpha=0.45, lw=0, label=label,
                     rasterized=True)
@@ -127,12 +137,7 @@ def slope_figure(sim, traj: Mapping[str, dict], mc: Mapping | None = None, track
         s = traj["reference"]["series"]
         ax.plot(s["t_s"], s["slope_data_deg"], "s", mfc="none", color=COLORS["ref"], ms=5,
                 label="reference table")
-    ax.set_xlabel("time from water entry [s]")
-    ax.set_ylabel("slope angle below the travel [deg]")
-    ax.set_title("Slope angle")
-    ax.legend(loc="lower right", fontsize=7)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, ax, "slope angle below the travel [deg]", "Slope angle", "lower right")
 
 
 def loads_figure(sim, mc: Mapping | None = None, accel=None, ref_peak: Mapping | None = None):
@@ -227,12 +232,7 @@ def slope_error_figure(traj: Mapping[str, dict], mc: Mapping | None = None):
         ax.fill_between(mc["t_s"], -half, half, color=COLORS["band"], alpha=0.45, lw=0,
                         label="half-width of the simulation's 95 % band")
     ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_xlabel("time from water entry [s]")
-    ax.set_ylabel("measured - simulated slope [deg]")
-    ax.set_title("Slope error against time")
-    ax.legend(loc="best", fontsize=7)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, ax, "measured - simulated slope [deg]", "Slope error against time", "best")
 
 
 def regression_figure(samples: Mapping, fit: Mapping):
