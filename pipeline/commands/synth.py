@@ -4,6 +4,10 @@ Writes run.toml (synthetic = true), onshore.mp4 and underwater.mp4 (mp4v,
 1000 fps), accel.mcap, and truth/ (per-frame truth of both cameras, the entry
 state, the true accelerometer peaks). Same scenario and seed give identical
 files. Scenario `paper` renders the published run (entry state and Table 1).
+
+`--look random` writes a clip of the tracking corpus instead: one camera (or
+both), a look, a body and a motion drawn from the seed (seeds 0-999: tuning
+range, >= 1000: evaluation range), truth with image-pixel columns.
 """
 
 from __future__ import annotations
@@ -12,11 +16,22 @@ import argparse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from pipeline.synth.names import SCENARIOS
+    from pipeline.synth.names import CODECS, FAMILIES, SCENARIOS
 
     parser.add_argument("out_dir", metavar="OUT_DIR", help="run folder to write")
-    parser.add_argument("--scenario", default="paper",
-                        help="one of: " + ", ".join(f"{k} ({v})" for k, v in SCENARIOS.items()))
+    parser.add_argument("--scenario", default=None,
+                        help="one of: " + ", ".join(f"{k} ({v})" for k, v in SCENARIOS.items())
+                        + " (default paper)")
+    parser.add_argument("--look", choices=("scenario", "random"), default="scenario",
+                        help="scenario: the named scenario (default); random: a corpus clip "
+                             "drawn from --seed (docs/tracking.md, Test corpus)")
+    parser.add_argument("--family", default=None,
+                        help="with --look random: one of " + ", ".join(FAMILIES)
+                             + " (default: drawn from the seed)")
+    parser.add_argument("--camera", choices=("underwater", "onshore", "both"),
+                        default="underwater", help="with --look random: the camera(s) to render")
+    parser.add_argument("--codec", choices=tuple(CODECS), default=None,
+                        help="with --look random: video codec (default: drawn from the seed)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--accel-format", choices=("json", "ros2"), default="json",
                         help="accel.mcap encoding: JSON messages (default) or ROS 2 "
@@ -42,6 +57,11 @@ def run(args) -> int:
     from pipeline.synth.names import SCENARIOS
     from pipeline.synth.scenarios import make_scenario
 
+    if args.look == "random":
+        return _run_corpus(args)
+    if args.family is not None or args.codec is not None:
+        raise InputError("--family and --codec need --look random")
+    args.scenario = "paper" if args.scenario is None else args.scenario
     if args.scenario not in SCENARIOS:
         raise InputError(f"--scenario: unknown scenario '{args.scenario}'; choose one of "
                          f"{', '.join(SCENARIOS)}")
@@ -70,4 +90,51 @@ def run(args) -> int:
     if not args.quiet:
         print(f"waterentry synth: wrote {len(files)} files, {total / 1e6:.2f} MB to "
               f"{args.out_dir} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return 0
+
+
+def _run_corpus(args) -> int:
+    import sys
+    import time
+
+    from pipeline.errors import InputError
+    from pipeline.synth.corpus import make_clip, write_corpus_run
+    from pipeline.synth.names import FAMILIES
+
+    if args.scenario is not None:
+        raise InputError("--scenario cannot be combined with --look random")
+    for opt in ("scale", "onshore_s", "underwater_s"):
+        if getattr(args, opt) is not None:
+            raise InputError(f"--{opt.replace('_', '-')} cannot be combined with --look random")
+    if args.accel_format != "json":
+        raise InputError("--accel-format cannot be combined with --look random (no accel log)")
+    if not 0 <= args.seed < 2**63:
+        raise InputError(f"--seed: must be a non-negative integer, got {args.seed}")
+    if args.family is not None and args.family not in FAMILIES:
+        raise InputError(f"--family: unknown family '{args.family}'; choose one of "
+                         f"{', '.join(FAMILIES)}")
+    cams = ("underwater", "onshore") if args.camera == "both" else (args.camera,)
+    t0 = time.perf_counter()
+    try:
+        clips = [make_clip(args.seed, args.family, cam, small=args.small, codec=args.codec)
+                 for cam in cams]
+    except ValueError as exc:
+        raise InputError(f"--seed {args.seed}: {exc}") from None
+    if len(clips) == 2 and clips[0].family != clips[1].family:
+        clips[1] = make_clip(args.seed, clips[0].family, cams[1], small=args.small,
+                             codec=args.codec)
+    cmd = f"waterentry synth OUT_DIR --look random --seed {args.seed}"
+    if args.family is not None:
+        cmd += f" --family {args.family}"
+    if args.camera != "underwater":
+        cmd += f" --camera {args.camera}"
+    if args.codec is not None:
+        cmd += f" --codec {args.codec}"
+    if args.small:
+        cmd += " --small"
+    files = write_corpus_run(args.out_dir, clips, cmd, quiet=args.quiet)
+    if not args.quiet:
+        print(f"waterentry synth: corpus clip seed {args.seed} ({clips[0].family}), wrote "
+              f"{len(files)} files, {sum(files.values()) / 1e6:.2f} MB to {args.out_dir} in "
+              f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
     return 0
