@@ -225,3 +225,18 @@ def test_cli_bad_corpus_options_one_line_error(tmp_path, capsys, args, needle):
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+@pytest.mark.parametrize("family", ["surface", "border"])
+def test_on_shore_clips_leave_through_the_water_or_a_border(family):
+    clip = make_clip(3, family, "onshore", small=True)
+    rows = truth_rows(clip)
+    fv = np.array([r["full_view"] for r in rows])
+    assert clip.v_water < clip.height and fv.any()
+    if family == "surface":   # into the water, out of the on-shore view
+        assert fv[0] == 1 and fv[-1] == 0
+        assert rows[-1]["head_v_px"] > clip.v_water and rows[-1]["visible"] < 1.0
+    else:                     # never through the bottom: that is water on shore
+        assert clip.border in ("top", "left", "right")
+    img = ClipRenderer(clip).render(clip.n_frames - 1)
+    assert img.shape == (clip.height, clip.width, 3)

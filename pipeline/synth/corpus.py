@@ -281,7 +281,8 @@ def _beyond(box, border: str, clip: Clip) -> bool:
         return box[1] < -0.5
     if border == "right":
         return box[0] > clip.width - 0.5
-    return box[3] < clip.v_water     # "surface": wholly above the free surface
+    # "surface": wholly on the other side of the free surface than the camera
+    return box[3] < clip.v_water if clip.underwater else box[2] > clip.v_water
 
 
 def _place(clip: Clip, rng, anchor_tau: float, area, slack_frac=1.0):
@@ -337,9 +338,19 @@ def make_clip(seed: int, family: str | None = None, camera: str = "underwater",
     travel = 1 if rng.random() < 0.5 else -1
     look_rng = np.random.default_rng([int(seed), 20261216, 2])
     underwater = camera == "underwater"
+    border = direction = ""
+    if family == "border":
+        # on shore the bottom of the picture is water: the body is hidden there
+        sides = BORDERS if underwater else ("top", "left", "right")
+        border = sides[int(frng.integers(len(sides)))]
+        direction = "enter" if frng.random() < 0.5 else "leave"
     # the free surface: in the picture near the top (its mirror above) or above it
+    # (always above it when the body comes in or goes out through the top border)
     if family == "surface":
-        v_water = float(np.round(h * frng.uniform(0.12, 0.3), 2))
+        v_water = float(np.round(h * (frng.uniform(0.12, 0.3) if underwater
+                                      else frng.uniform(0.55, 0.85)), 2))
+    elif underwater and border == "top":
+        v_water = float(np.round(-h * frng.uniform(0.1, 1.0), 2))
     elif underwater:
         v_water = float(np.round(h * frng.uniform(0.04, 0.2), 2)) if frng.random() < 0.6 \
             else float(np.round(-h * frng.uniform(0.1, 1.0), 2))
@@ -358,7 +369,6 @@ def make_clip(seed: int, family: str | None = None, camera: str = "underwater",
                                         math.radians(frng.uniform(-8, 25)),
                                         math.radians(frng.uniform(-6, 6)),
                                         math.radians(frng.uniform(-6, 6)))
-        border = direction = ""
         if family == "pitchover":
             theta0 = math.radians(frng.uniform(45, 75))
             d_theta = math.radians(frng.uniform(100, 150)) - theta0
@@ -366,8 +376,6 @@ def make_clip(seed: int, family: str | None = None, camera: str = "underwater",
             theta0 = math.radians(frng.uniform(-25, 25))
             d_theta = math.radians(frng.uniform(-5, 5))
         elif family == "border":
-            border = BORDERS[int(frng.integers(4))]
-            direction = "enter" if frng.random() < 0.5 else "leave"
             # the motion points across the border (inward to enter, outward to leave)
             inward = {"top": 90.0, "bottom": -90.0, "left": 0.0, "right": 180.0}[border]
             gam = inward if direction == "enter" else inward + 180.0
@@ -438,7 +446,8 @@ def _lay_out(clip: Clip, rng, area) -> bool:
         return _place(clip, rng, 0.0, area, 0.5)
     # border / surface: one end of the clip wholly in view, the other past the border
     border = clip.border if fam == "border" else "surface"
-    enter = fam == "surface" or clip.direction == "enter"
+    # through the surface: into the under-water view, out of the on-shore view
+    enter = clip.underwater if fam == "surface" else clip.direction == "enter"
     anchor = 1.0 if enter else 0.0
     far = 0.0 if enter else 1.0
     clip.path_px = L

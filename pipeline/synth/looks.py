@@ -50,7 +50,9 @@ def draw_look(rng: np.random.Generator, clip) -> dict:
     hue = list(_WATER)[int(rng.integers(len(_WATER)))]
     level = _u(rng, 0.25, 1.25)
     water = [c * level for c in _WATER[hue]]
-    mean_w = float(np.mean(water))
+    # the body's contrast is against what lies behind it: water, or the sky on shore
+    sky = _u(rng, 150, 230), _u(rng, 110, 200)
+    mean_w = float(np.mean(water)) if clip.underwater else 0.5 * (sky[0] + sky[1])
     pol = ["dark", "bright", "low"][int(rng.choice(3, p=[0.45, 0.35, 0.2]))]
     if pol == "dark":
         body_lum = mean_w * _u(rng, 0.15, 0.6)
@@ -77,7 +79,7 @@ def draw_look(rng: np.random.Generator, clip) -> dict:
         bubble_front=_u(rng, 0.1, 0.5), bubble_size=_u(rng, 0.08, 0.3),
         cavity=bool(clip.family == "surface" and rng.random() < 0.85),
         cavity_gain=_u(rng, 0.3, 0.7), mirror=_u(rng, 0.3, 0.8),
-        sky_top=_u(rng, 150, 230), sky_bottom=_u(rng, 110, 200), clouds=_u(rng, 0, 30),
+        sky_top=sky[0], sky_bottom=sky[1], clouds=_u(rng, 0, 30),
         glare=_u(rng, 0, 80), shore=_u(rng, 40, 120),
     )
 
@@ -223,10 +225,12 @@ class ClipRenderer:
             return
         mask = np.zeros((clip.height, clip.width), np.uint8)
         fade = np.clip(1.0 - age / b["life"][idx], 0.0, 1.0) * b["lum"][idx]
-        for j in np.flatnonzero(keep):
-            cv2.circle(mask, (int(round(u[j] * 16)), int(round(v[j] * 16))),
-                       max(1, int(round(b["r"][idx][j] * 16))), int(255 * fade[j]), -1,
-                       cv2.LINE_AA, shift=4)
+        k = np.flatnonzero(keep)
+        for cu, cv_, rr, lv in zip(np.round(u[k] * 16).astype(int).tolist(),
+                                   np.round(v[k] * 16).astype(int).tolist(),
+                                   np.maximum(1, np.round(b["r"][idx][k] * 16)).astype(int).tolist(),
+                                   (255 * fade[k]).astype(int).tolist()):
+            cv2.circle(mask, (cu, cv_), rr, lv, -1, cv2.LINE_AA, shift=4)
         a = (mask.astype(np.float32) / 255.0 * lk["bubble_alpha"])[..., None]
         img *= 1.0 - a
         img += a * lk["bubble_lum"]
@@ -240,9 +244,11 @@ class ClipRenderer:
         u = (s["u"][sel] + s["du"][sel] * frame) % clip.width
         v = (s["v"][sel] + s["dv"][sel] * frame) % clip.height
         mask = np.zeros((clip.height, clip.width), np.uint8)
-        for uj, vj, rj, lj in zip(u, v, s["r"][sel], s["lum"][sel]):
-            cv2.circle(mask, (int(round(uj * 16)), int(round(vj * 16))), max(1, int(rj * 16)),
-                       int(200 * lj), -1, cv2.LINE_AA, shift=4)
+        for uj, vj, rj, lj in zip(np.round(u * 16).astype(int).tolist(),
+                                  np.round(v * 16).astype(int).tolist(),
+                                  np.maximum(1, (s["r"][sel] * 16).astype(int)).tolist(),
+                                  (200 * s["lum"][sel]).astype(int).tolist()):
+            cv2.circle(mask, (uj, vj), rj, lj, -1, cv2.LINE_AA, shift=4)
         a = (mask.astype(np.float32) / 255.0 * 0.7)[..., None]
         img *= 1.0 - a
         img += a * 220.0
