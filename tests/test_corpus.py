@@ -33,11 +33,18 @@ def _hashes(folder: Path) -> dict:
             for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
+def _clip_at(fps, **kw):
+    seed = next(s for s in range(100) if make_clip(s, "normal", small=True).fps == fps)
+    return seed, make_clip(seed, "normal", small=True, **kw)
+
+
 @pytest.mark.parametrize("codec", list(CODECS))
-def test_same_seed_gives_identical_files_and_frames_read_back(tmp_path, codec):
-    clip = make_clip(5, "normal", small=True, codec=codec)
+@pytest.mark.parametrize("fps", [1000.0, 2000.0])
+def test_same_seed_gives_identical_files_and_frames_read_back(tmp_path, codec, fps):
+    # 2000 fps: FFmpeg's AVI muxer once kept 26 of 80 frames at that rate
+    seed, clip = _clip_at(fps, codec=codec)
     a = write_corpus_run(tmp_path / "a", [clip], "test")
-    write_corpus_run(tmp_path / "b", [make_clip(5, "normal", small=True, codec=codec)], "test")
+    write_corpus_run(tmp_path / "b", [make_clip(seed, "normal", small=True, codec=codec)], "test")
     assert _hashes(tmp_path / "a") == _hashes(tmp_path / "b")
     assert f"underwater{CODECS[codec]}" in a and "truth/underwater.csv" in a
     cap = cv2.VideoCapture(str(tmp_path / "a" / clip.video_name))

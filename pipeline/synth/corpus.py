@@ -467,7 +467,8 @@ def clip_summary(clip: Clip) -> dict:
     d = dict(seed=clip.seed, family=clip.family, camera=clip.camera,
              range="tuning" if clip.seed < EVALUATION_SEED else "evaluation",
              width=clip.width, height=clip.height, fps=clip.fps, n_frames=clip.n_frames,
-             codec=clip.codec, video=clip.video_name, mm_per_px=clip.mm_per_px,
+             codec=clip.codec, video=clip.video_name, file_fps=file_fps(clip),
+             mm_per_px=clip.mm_per_px,
              length_m=clip.length_m, length_px=clip.length_px, shape=clip.shape_kind,
              travel=clip.travel, water_line_v_px=clip.v_water, border=clip.border,
              direction=clip.direction, theta0_deg=math.degrees(clip.theta0),
@@ -523,7 +524,7 @@ def write_video(clip: Clip, path, progress=None) -> None:
     fourcc = {"mp4v": "mp4v", "mjpg": "MJPG", "ffv1": "FFV1"}[clip.codec]
     ren = ClipRenderer(clip)
     with atomic_path(path) as tmp:
-        vw = cv2_writer(tmp, fourcc, clip.fps, (clip.width, clip.height))
+        vw = cv2_writer(tmp, fourcc, file_fps(clip), (clip.width, clip.height))
         if vw is None:
             raise InputError(f"{path}: cannot open a video writer ({fourcc})")
         try:
@@ -533,6 +534,13 @@ def write_video(clip: Clip, path, progress=None) -> None:
                     progress.update()
         finally:
             vw.release()
+
+
+def file_fps(clip: Clip) -> float:
+    """The frame rate stored in the file. FFmpeg's AVI muxer keeps only 26 of 80
+    frames written at 2000 fps, so an .avi above 1000 fps stores 1000 fps as its
+    playback rate (as high-speed cameras do); run.toml has the camera's rate."""
+    return min(clip.fps, 1000.0) if clip.video_name.endswith(".avi") else clip.fps
 
 
 def cv2_writer(path, fourcc: str, fps: float, size):
