@@ -42,6 +42,16 @@ Python API (stable; tests and other tools code against it)
 ``write_accel_mcap_ros2(path, log_time_ns, a_ms2, omega_z_rads=None, topic="/accel")``
     The accelerometer log and its writers (``docs/formats.md``).
 
+``make_clip(seed, family=None, camera="underwater", small=False, codec=None) -> Clip``
+    A clip of the tracking corpus (``waterentry synth --look random``;
+    :mod:`pipeline.synth.corpus`, families in :data:`FAMILIES`); seeds 0-999
+    are the tuning range, seeds >= 1000 the evaluation range.
+    ``Clip.ends(frames)`` gives head and tail pixels, ``Clip.outline(frame)``
+    the silhouette; ``corpus_truth_rows(clip)`` the rows of its truth CSV;
+    ``ClipRenderer(clip).render(i)`` frame i (uint8 BGR), drawn by
+    :mod:`pipeline.synth.looks`; ``write_corpus_run(out_dir, clips, command)``
+    the run folder.
+
 Conventions (``docs/formats.md``): camera world frame
 ``x_mm = (u - u0) * mm_per_px``, ``y_mm = (v0 - v) * mm_per_px``; head = nose
 tip, tail = centre of the stern face; ``slope_deg`` below the direction of
@@ -67,11 +77,17 @@ _EXPORTS = {
     "SCENARIOS": "scenarios", "Scenario": "scenarios", "SynthCamera": "scenarios",
     "make_scenario": "scenarios", "truth_row": "scenarios", "truth_rows": "scenarios",
     "visible_fraction": "scenarios", "silhouette_in_view": "scenarios",
+    "FAMILIES": "names", "Clip": "corpus", "make_clip": "corpus",
+    "write_corpus_run": "corpus", "ClipRenderer": "looks",
 }
-__all__ = sorted(_EXPORTS)
+_ALIASES = {"corpus_truth_rows": ("corpus", "truth_rows")}
+__all__ = sorted([*_EXPORTS, *_ALIASES])
 
 
 def __getattr__(name):
     if name in _EXPORTS:
         return getattr(importlib.import_module(f"pipeline.synth.{_EXPORTS[name]}"), name)
+    if name in _ALIASES:
+        mod, attr = _ALIASES[name]
+        return getattr(importlib.import_module(f"pipeline.synth.{mod}"), attr)
     raise AttributeError(f"module 'pipeline.synth' has no attribute {name!r}")

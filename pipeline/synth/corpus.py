@@ -555,27 +555,15 @@ def write_corpus_run(out_dir, clips: list[Clip], command: str, quiet: bool = Tru
     """Write a corpus run folder: run.toml, one video per clip, shape.csv (a table
     body), truth/<camera>.csv and truth/clip.json. Returns {relative path: bytes}.
     Written into a hidden temporary folder and moved into place when complete."""
-    import contextlib
-    import os
-    import shutil
-    import tempfile
-    from pathlib import Path
-
+    import cv2
     import pandas as pd
 
-    from pipeline.errors import InputError
+    from pipeline import __version__
     from pipeline.ioutil import sha256_file, write_csv, write_json, write_text
     from pipeline.progress import Progress
+    from pipeline.synth.runfolder import staged_folder
 
-    out_dir = Path(out_dir)
-    created = not out_dir.exists()
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        tmp_root = Path(tempfile.mkdtemp(prefix=".synth-", dir=out_dir))
-    except OSError as exc:
-        raise InputError(f"{out_dir}: cannot write the run folder ({exc.strerror or exc})") from None
-    written: dict[str, int] = {}
-    try:
+    def fill(tmp_root):
         total = sum(c.n_frames for c in clips)
         with Progress(total, f"synth corpus seed {clips[0].seed}", enabled=not quiet) as prog:
             for c in clips:
@@ -589,28 +577,11 @@ def write_corpus_run(out_dir, clips: list[Clip], command: str, quiet: bool = Tru
             write_csv(tmp_root / "truth" / f"{c.camera}.csv",
                       pd.DataFrame(truth_rows(c), columns=TRUTH_COLUMNS))
         write_text(tmp_root / "run.toml", run_toml(clips, command))
-        import cv2
-        from pipeline import __version__
         info = dict(generator="waterentry synth --look random", command=command,
                     waterentry=__version__, opencv=cv2.__version__,
                     clips={c.camera: clip_summary(c) for c in clips})
         info["sha256"] = {str(p.relative_to(tmp_root)): sha256_file(p)
                           for p in sorted(tmp_root.rglob("*")) if p.is_file()}
         write_json(tmp_root / "truth" / "clip.json", info)
-        for p in sorted(tmp_root.rglob("*")):
-            if p.is_file():
-                rel = p.relative_to(tmp_root)
-                dst = out_dir / rel
-                dst.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(p, dst)
-                with contextlib.suppress(OSError):
-                    os.chmod(dst, 0o644)
-                written[str(rel)] = dst.stat().st_size
-    except OSError as exc:
-        raise InputError(f"{out_dir}: cannot write the run folder ({exc.strerror or exc})") from None
-    finally:
-        shutil.rmtree(tmp_root, ignore_errors=True)
-        if created and not written:
-            with contextlib.suppress(OSError):
-                out_dir.rmdir()
-    return written
+
+    return staged_folder(out_dir, fill)

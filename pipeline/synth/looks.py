@@ -231,9 +231,7 @@ class ClipRenderer:
                                    np.maximum(1, np.round(b["r"][idx][k] * 16)).astype(int).tolist(),
                                    (255 * fade[k]).astype(int).tolist()):
             cv2.circle(mask, (cu, cv_), rr, lv, -1, cv2.LINE_AA, shift=4)
-        a = (mask.astype(np.float32) / 255.0 * lk["bubble_alpha"])[..., None]
-        img *= 1.0 - a
-        img += a * lk["bubble_lum"]
+        _over(img, mask.astype(np.float32) / 255.0 * lk["bubble_alpha"], lk["bubble_lum"])
 
     def _draw_snow(self, img, frame, front: bool):
         s = self.snow
@@ -249,9 +247,7 @@ class ClipRenderer:
                                   np.maximum(1, (s["r"][sel] * 16).astype(int)).tolist(),
                                   (200 * s["lum"][sel]).astype(int).tolist()):
             cv2.circle(mask, (uj, vj), rj, lj, -1, cv2.LINE_AA, shift=4)
-        a = (mask.astype(np.float32) / 255.0 * 0.7)[..., None]
-        img *= 1.0 - a
-        img += a * 220.0
+        _over(img, mask.astype(np.float32) / 255.0 * 0.7, 220.0)
 
     def _rays_caustics(self, img, frame):
         clip, lk = self.clip, self.clip.look
@@ -301,9 +297,7 @@ class ClipRenderer:
         mask = np.zeros((clip.height, clip.width), np.uint8)
         cv2.fillPoly(mask, [np.round(poly * 16).astype(np.int32)], 255, cv2.LINE_AA, shift=4)
         a = cv2.GaussianBlur(mask.astype(np.float32) / 255.0, (0, 0), max(1.0, 0.3 * R))
-        a = (a * gain * self.side)[..., None]
-        img *= 1.0 - a
-        img += a * 230.0
+        _over(img, a * gain * self.side, 230.0)
 
     def _mirror(self, img, frame):
         clip, lk = self.clip, self.clip.look
@@ -338,9 +332,7 @@ class ClipRenderer:
             du, dv = rng.normal(0, R * (1 + 0.15 * age)), -abs(rng.normal(0, R * (0.5 + 0.2 * age)))
             cv2.circle(mask, (int((uc + du) * 16), int((clip.v_water + dv) * 16)),
                        int(rng.uniform(1, max(2, 0.4 * R)) * 16), 255, -1, cv2.LINE_AA, shift=4)
-        a = (mask.astype(np.float32) / 255.0 * 0.85)[..., None]
-        img *= 1.0 - a
-        img += a * 240.0
+        _over(img, mask.astype(np.float32) / 255.0 * 0.85, 240.0)
 
     # ------------------------------------------------------------------ frame
     def render(self, frame: int) -> np.ndarray:
@@ -414,6 +406,13 @@ def fill_coverage(poly: np.ndarray, width: int, height: int, ss: int = SS) -> np
         np.add.at(acc, (r[ok], jb), -1)
     inside = np.cumsum(acc[:, :wss], axis=1, dtype=np.int32) > 0
     return inside.reshape(height, ss, width, ss).mean(axis=(1, 3), dtype=np.float32)
+
+
+def _over(img: np.ndarray, alpha: np.ndarray, level: float) -> None:
+    """In place: img (1 - alpha) + level alpha (alpha per pixel, all channels)."""
+    a = alpha[..., None]
+    img *= 1.0 - a
+    img += a * np.float32(level)
 
 
 def _step(clip, frame) -> float:

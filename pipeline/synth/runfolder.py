@@ -205,14 +205,8 @@ def write_run(out_dir, sc: Scenario, accel_format: str = "json", quiet: bool = T
     from pipeline.progress import Progress
 
     out_dir = Path(out_dir)
-    created = not out_dir.exists()
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        tmp_root = Path(tempfile.mkdtemp(prefix=".synth-", dir=out_dir))
-    except OSError as exc:
-        raise InputError(f"{out_dir}: cannot write the run folder ({exc.strerror or exc})") from None
-    written: dict[str, int] = {}
-    try:
+
+    def fill(tmp_root: Path) -> None:
         total = sc.cameras["onshore"].n_frames + sc.cameras["underwater"].n_frames
         with Progress(total, f"synth {sc.name}", enabled=not quiet) as prog:
             # The two videos are independent (every frame renders on its own, in
@@ -240,6 +234,24 @@ def write_run(out_dir, sc: Scenario, accel_format: str = "json", quiet: bool = T
             write_csv(tmp_root / "reference" / "table.csv", reference_table(sc))
         write_text(tmp_root / "run.toml", run_toml(sc, peaks, accel_format))
         write_json(tmp_root / "truth" / "provenance.json", provenance(sc, accel_format, tmp_root))
+
+    return staged_folder(out_dir, fill)
+
+
+def staged_folder(out_dir, fill) -> dict:
+    """Run ``fill(tmp_root)`` on a hidden temporary folder inside ``out_dir`` and
+    move its files into ``out_dir`` once it has returned, so a failure leaves no
+    partial run behind. Returns {relative path: bytes} of the files moved."""
+    out_dir = Path(out_dir)
+    created = not out_dir.exists()
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        tmp_root = Path(tempfile.mkdtemp(prefix=".synth-", dir=out_dir))
+    except OSError as exc:
+        raise InputError(f"{out_dir}: cannot write the run folder ({exc.strerror or exc})") from None
+    written: dict[str, int] = {}
+    try:
+        fill(tmp_root)
         for p in sorted(tmp_root.rglob("*")):
             if p.is_file():
                 rel = p.relative_to(tmp_root)
