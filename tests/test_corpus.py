@@ -247,3 +247,36 @@ def test_on_shore_clips_leave_through_the_water_or_a_border(family):
         assert clip.border in ("top", "left", "right")
     img = ClipRenderer(clip).render(clip.n_frames - 1)
     assert img.shape == (clip.height, clip.width, 3)
+
+
+def _harness():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "track_corpus.py"
+    spec = importlib.util.spec_from_file_location("track_corpus", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_harness_scores_a_perfect_a_swapped_and_a_shifted_track():
+    h = _harness()
+    assert h.parse_seeds("1000-1003,1010") == [1000, 1001, 1002, 1003, 1010]
+    clip = make_clip(7, "border", small=True)
+    truth = pd.DataFrame(truth_rows(clip), columns=TRUTH_COLUMNS)
+    track = truth[["frame", "head_u_px", "head_v_px", "tail_u_px", "tail_v_px",
+                   "slope_deg"]].copy()
+    track["ok"] = truth["full_view"]
+    m = h.score(track, truth)
+    assert m["full"] == int(truth.full_view.sum()) > 0 and m["ok_frac"] == 1.0
+    assert m["head_rms_px"] == 0.0 and m["swaps"] == 0 and m["wrong_ok"] == 0
+    assert h.passes(m)
+    sw = track.copy()
+    sw[["head_u_px", "head_v_px"]] = truth[["tail_u_px", "tail_v_px"]].to_numpy()
+    sw[["tail_u_px", "tail_v_px"]] = truth[["head_u_px", "head_v_px"]].to_numpy()
+    m = h.score(sw, truth)
+    assert m["swaps"] == len(truth) and m["wrong_ok"] == m["full"] and not h.passes(m)
+    sh = track.copy()
+    sh["head_u_px"] += 2.0    # 2 px: over the 1 px target, not a wrong ok (> 3 px)
+    m = h.score(sh, truth)
+    assert m["head_rms_px"] == pytest.approx(2.0) and m["wrong_ok"] == 0 and not h.passes(m)
