@@ -168,6 +168,7 @@ def run_clip(folder: Path, camera: str) -> dict:
                    error=r.stderr.strip().splitlines()[-1] if r.stderr.strip() else "failed")
     else:
         row.update(score(pd.read_csv(out), truth), error="")
+    row["track_s"] = wall
     row["track_fps"] = row["frames"] / wall
     row["read_fps"] = read_fps(video)
     row["ratio"] = row["track_fps"] / row["read_fps"]

@@ -61,7 +61,9 @@ def draw_look(rng: np.random.Generator, clip) -> dict:
     else:
         body_lum = mean_w + (1 if rng.random() < 0.5 else -1) * _u(rng, 12, 25)
     tint = [_u(rng, 0.8, 1.2) for _ in range(3)]
-    density = float(rng.choice([0.0, 0.3, 1.0, 2.5, 5.0]) * _u(rng, 0.5, 1.0))
+    # up to dense wakes; at 5 with half the bubbles in front a bright body vanished
+    # in its wake altogether (nothing left to track, for anyone)
+    density = float(rng.choice([0.0, 0.3, 1.0, 2.0, 3.5]) * _u(rng, 0.5, 1.0))
     return dict(
         water_hue=hue, water_bgr=water, depth_gradient=_u(rng, -0.45, 0.35),
         texture=_u(rng, 0.0, 8.0), rays=int(rng.integers(0, 9)), ray_gain=_u(rng, 10, 60),
@@ -76,7 +78,7 @@ def draw_look(rng: np.random.Generator, clip) -> dict:
         highlight=float(rng.choice([0.0, 0.0, 60.0, 120.0]) * _u(rng, 0.5, 1.0)),
         highlight_q=_u(rng, 0.2, 0.7), highlight_w=_u(rng, 0.08, 0.2),
         bubble_density=density, bubble_lum=_u(rng, 150, 250), bubble_alpha=_u(rng, 0.4, 0.9),
-        bubble_front=_u(rng, 0.1, 0.5), bubble_size=_u(rng, 0.08, 0.3),
+        bubble_front=_u(rng, 0.05, 0.3), bubble_size=_u(rng, 0.08, 0.3),
         cavity=bool(clip.family == "surface" and rng.random() < 0.85),
         cavity_gain=_u(rng, 0.3, 0.7), mirror=_u(rng, 0.3, 0.8),
         sky_top=sky[0], sky_bottom=sky[1], clouds=_u(rng, 0, 30),
