@@ -13,7 +13,7 @@ against truth/<camera>.csv:
 - ``full``: frames with the whole body in view (``full_view = 1``);
 - ``ok_frac``: fraction of them with ``ok = 1``;
 - ``head_rms_px``, ``tail_rms_px``, ``slope_rms_deg``: on the full-view frames
-  the tracker measured (finite values);
+  the tracker measured (finite values); the slope error modulo 360 deg;
 - ``swaps``: measured frames whose head lies nearer the true tail than the true
   head; ``wrong_ok``: ``ok = 1`` frames with an end more than 3 px off;
 - ``track_fps``: frames / wall time of the track process (start-up included),
@@ -118,7 +118,9 @@ def score(track, truth) -> dict:
     T = truth.set_index("frame").loc[track["frame"]].reset_index()
     eh = np.hypot(track.head_u_px - T.head_u_px, track.head_v_px - T.head_v_px).to_numpy()
     et = np.hypot(track.tail_u_px - T.tail_u_px, track.tail_v_px - T.tail_v_px).to_numpy()
-    es = (track.slope_deg - T.slope_deg).to_numpy()
+    # modulo 360: the track's unwrapping may gain whole turns after a flip or a gap;
+    # a flip itself stays a 180 deg error (and a swap)
+    es = ((track.slope_deg - T.slope_deg + 180.0) % 360.0 - 180.0).to_numpy()
     sw = np.hypot(track.head_u_px - T.tail_u_px, track.head_v_px - T.tail_v_px).to_numpy()
     meas = np.isfinite(eh) & np.isfinite(et)
     full = T.full_view.to_numpy() == 1
