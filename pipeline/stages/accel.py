@@ -13,7 +13,8 @@ from pathlib import Path
 
 from pipeline.config import RunConfig
 from pipeline.ioutil import write_csv, write_json
-from pipeline.sensors import DEFAULT_CFC, process_accel, read_accel_mcap
+from pipeline.sensors import (DEFAULT_CFC, entry_log_time_from_metadata, process_accel,
+                              read_accel_mcap)
 from pipeline.stages import catalog as C
 from pipeline.stages.runner import Stage, clean_json
 
@@ -37,6 +38,9 @@ def process(cfg: RunConfig, mcap: Path, t_in_s: float = 0.0, cfc: int | None = N
     acc = cfg.accelerometer
     topic = topic or (acc.topic if acc is not None else DEFAULT_TOPIC)
     log = read_accel_mcap(mcap, topic)
+    if (entry_log_time_ns is None and not detect_onset and acc is not None
+            and entry_log_time_from_metadata(log) is None):
+        entry_log_time_ns = acc.entry_log_time_ns  # run.toml's, where the log has none
     res = process_accel(log, filter_class(cfg, cfc), entry_log_time_ns=entry_log_time_ns,
                         t_in_s=t_in_s, detect_onset=detect_onset, force_onset=force_onset)
     summary = dict(res.summary)
@@ -64,8 +68,7 @@ def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
         if acc.time_base == "onset":  # the log's clock is not the cameras': find the entry
             write(out, summary, *process(cfg, mcap, 0.0, opts.cfc, detect_onset=True))
         else:
-            write(out, summary, *process(cfg, mcap, C.track_shift_s(es), opts.cfc,
-                                         entry_log_time_ns=acc.entry_log_time_ns))
+            write(out, summary, *process(cfg, mcap, C.track_shift_s(es), opts.cfc))
     return [Stage(
         "accel", {"mcap": acc.mcap, "entry_state": es_json},
         {"accelerometer": {"mcap": C.rel_to_run(cfg, acc.mcap), "topic": acc.topic,
