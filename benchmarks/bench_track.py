@@ -101,11 +101,11 @@ def main() -> dict:
 def _measure(path: Path) -> dict:
     import cv2
 
-    from pipeline.config import Camera, Vehicle
-    from pipeline.vision import track_video
+    from pipeline.model.geometry import Shape
+    from pipeline.vision import CameraModel, track_video
 
-    cam = Camera("onshore", path, 1000.0, 50, MPP, (0.0, float(SIZE)), 1, -1e5, 0.0)
-    veh = Vehicle(2.0, 65.1, 1.08, 33.56)
+    cam = CameraModel("onshore", MPP, (0.0, float(SIZE)), -1e5, 1000.0, 0.0, 50, 1,
+                      Shape.paper(2.0), 1.08)
     t_decs, t_trks, splits = [], [], []
     for _ in range(REPEATS):
         cap = cv2.VideoCapture(str(path))
@@ -119,7 +119,7 @@ def _measure(path: Path) -> dict:
         t_decs.append(time.perf_counter() - t0)
         cap.release()
         t0 = time.perf_counter()
-        df = track_video(path, cam, veh, every=1, quiet=True)
+        df = track_video(path, cam, every=1, quiet=True)
         t_trks.append(time.perf_counter() - t0)
         splits.append(df.attrs.get("timing_s", {}))
     t_dec, t_trk = min(t_decs), min(t_trks)
@@ -143,9 +143,10 @@ def _measure(path: Path) -> dict:
     # "underwater", no surface in view), once: its speed only. It orients a
     # track by its motion, nose first, which this back-and-forth path does
     # not follow, so its ends are no accuracy figure here
-    uw = Camera("underwater", path, 1000.0, 5, MPP, (0.0, float(SIZE)), 1, 1e5, 0.0)
+    uw = CameraModel("underwater", MPP, (0.0, float(SIZE)), 1e5, 1000.0, 0.0, 5, 1,
+                     Shape.paper(2.0), 1.08)
     t0 = time.perf_counter()
-    df_uw = track_video(path, uw, veh, every=1, quiet=True)
+    df_uw = track_video(path, uw, every=1, quiet=True)
     uw_rate = len(df_uw) / (time.perf_counter() - t0)
     print(f"   under-water method: {uw_rate:.0f} frames/s, ratio {uw_rate / dec_rate:.2f} "
           f"(target >= 0.5) {'PASS' if uw_rate / dec_rate >= 0.5 else 'FAIL'}")

@@ -385,13 +385,36 @@ def camera_slice(cfg: RunConfig, name: str) -> dict:
 
 # ---------------------------------------------------------------------- stage bodies
 
+def vision_camera(cam, vehicle):
+    """The tracker's camera model (:class:`pipeline.vision.CameraModel`) of a
+    ``[camera.*]`` section and the ``[vehicle]`` (its shape table read here)."""
+    from pipeline.model.geometry import Shape
+    from pipeline.vision.camera import CameraModel
+
+    if vehicle.shape_csv is None:
+        shape = Shape.paper(vehicle.length_m)
+    else:
+        import pandas as pd
+
+        try:
+            tab = pd.read_csv(vehicle.shape_csv)
+            x, r = tab.iloc[:, 0].to_numpy(float), tab.iloc[:, 1].to_numpy(float)
+            shape = Shape.from_table(x, r, name=Path(vehicle.shape_csv).stem)
+        except (OSError, ValueError, IndexError) as exc:
+            raise InputError(f"{vehicle.shape_csv}: cannot read the shape table ({exc})") from None
+    return CameraModel(name=cam.name, mm_per_px=cam.mm_per_px, origin_px=cam.origin_px,
+                       water_line_y_mm=cam.water_line_y_mm, fps=cam.fps, t0_s=cam.t0_s,
+                       sample_every=cam.sample_every, travel=cam.travel, shape=shape,
+                       cg_from_tail_m=vehicle.cg_from_tail_m, length_m=vehicle.length_m)
+
+
 def do_track(cfg: RunConfig, name: str, out: Path, quiet: bool) -> None:
     """Track one camera's video (pipeline.vision) -> track_<name>.csv."""
     from pipeline.vision.track import track_video
 
     cam = cfg.camera(name)
     require_file(cam.video, f"[camera.{name}] video")
-    df = track_video(cam.video, cam, cfg.vehicle, quiet=quiet)
+    df = track_video(cam.video, vision_camera(cam, cfg.vehicle), quiet=quiet)
     write_csv(out, df)
 
 

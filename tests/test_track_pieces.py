@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from pipeline.errors import InputError
-from pipeline.vision import track as T
+from pipeline.vision import pieces as T
 from pipeline.vision import track_frames
-from test_vision import VEHICLE, camera, render_body
+from test_vision import camera, render_body
 
 MPP = 16.0
 
@@ -53,9 +53,9 @@ def test_pieces_give_the_same_rows_forked_or_one_after_the_other(short_pieces, m
     frames, truth = _moving_body(24)
     bg = np.full(frames[0][1].shape, 180.0, np.float32)
     assert len(T.chunk_bounds(len(frames), "air")) == 2
-    forked = track_frames(iter(frames), bg, camera(MPP), VEHICLE)
+    forked = track_frames(iter(frames), bg, camera(MPP))
     monkeypatch.setattr(T, "_fork_context", lambda: None)
-    serial = track_frames(iter(frames), bg, camera(MPP), VEHICLE)
+    serial = track_frames(iter(frames), bg, camera(MPP))
     assert forked.equals(serial)
     assert forked["frame"].tolist() == list(range(24))
     for (tail, head), (_, r) in zip(truth, forked.iterrows()):
@@ -75,7 +75,7 @@ def test_progress_counts_each_frame_once(short_pieces):
             self.n += k
 
     bar = Bar()
-    track_frames(iter(frames), bg, camera(MPP), VEHICLE, progress=bar)
+    track_frames(iter(frames), bg, camera(MPP), progress=bar)
     assert bar.n == 20
 
 
@@ -84,4 +84,4 @@ def test_an_error_in_a_worker_piece_reaches_the_caller(short_pieces):
     frames[15] = (15, frames[15][1][:-1])       # a frame of another size, second piece
     bg = np.full(frames[0][1].shape, 180.0, np.float32)
     with pytest.raises(InputError, match="frame 15: size"):
-        track_frames(iter(frames), bg, camera(MPP), VEHICLE)
+        track_frames(iter(frames), bg, camera(MPP))

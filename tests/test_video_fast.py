@@ -23,7 +23,7 @@ import pytest
 
 from pipeline.vision import video as V
 from pipeline.vision.background import median1d, median_background
-from pipeline.vision.detect import median_axis0, running_median
+from pipeline.vision.fitting import median_axis0, running_median
 
 H, W = 66, 98   # not a multiple of 16: the decoder's planes are padded
 

@@ -16,11 +16,11 @@ import pytest
 
 from pipeline.config import Camera, Vehicle
 from pipeline.model.geometry import Shape
-from pipeline.vision import track_frames
+from pipeline.stages import vision_camera
+from pipeline.vision import CameraModel, track_frames
 from pipeline.vision.background import median_background
-from pipeline.vision.detect import BodyModel
+from pipeline.vision.body import BodyModel
 
-VEHICLE = Vehicle(length_m=2.0, mass_kg=65.1, cg_from_tail_m=1.08, pitch_inertia_kgm2=33.56)
 
 
 def render_body(tail_uv, ang_rad, mm_per_px, size=(400, 560), bg=180.0, body=60.0,
@@ -50,9 +50,10 @@ def render_body(tail_uv, ang_rad, mm_per_px, size=(400, 560), bg=180.0, body=60.
 
 
 def camera(mm_per_px=8.0, name="onshore", water_line_y_mm=-1e6):
-    return Camera(name=name, video=Path("unused.mp4"), fps=1000.0, sample_every=1,
-                  mm_per_px=mm_per_px, origin_px=(0.0, 0.0), travel=1,
-                  water_line_y_mm=water_line_y_mm, t0_s=0.0)
+    """The tracker's view of the 2 m paper body (CG 1.08 m from the tail)."""
+    return CameraModel(name=name, fps=1000.0, sample_every=1, mm_per_px=mm_per_px,
+                       origin_px=(0.0, 0.0), travel=1, water_line_y_mm=water_line_y_mm,
+                       t0_s=0.0, shape=Shape.paper(2.0), cg_from_tail_m=1.08)
 
 
 def _poses(n, rng, size, mm_per_px):
@@ -79,7 +80,7 @@ def test_subpixel_ends_on_exact_silhouettes(shade):
         truth.append((np.asarray(tail), head))
     bg = np.full(frames[0][1].shape, 180.0, np.float32)
     # every frame is far from the previous one: each is found from scratch
-    df = track_frames(iter(frames), bg, camera(mpp), VEHICLE)
+    df = track_frames(iter(frames), bg, camera(mpp))
     for i, (tail, head) in enumerate(truth):
         r = df.iloc[i]
         assert r["ok"] == 1, r["reason"]
@@ -115,7 +116,7 @@ def test_bright_distractor_and_no_swap_over_a_track():
         truth.append((tail, head))
     bg = median_background([f for _, f in frames])
     bg = np.full_like(bg, 180.0)  # the distractors are not in the scene
-    df = track_frames(iter(frames), bg, camera(mpp), VEHICLE)
+    df = track_frames(iter(frames), bg, camera(mpp))
     for i, (tail, head) in enumerate(truth):
         r = df.iloc[i]
         assert r["ok"] == 1
@@ -130,7 +131,7 @@ def test_partly_visible_body_is_measured_and_flagged():
     img, head = render_body((600.0, 200.0), np.pi, mpp)   # tail outside, head at u = 350
     img = np.clip(img + 0.5, 0, 255).astype(np.uint8)
     bg = np.full(img.shape, 180.0, np.float32)
-    df = track_frames(iter([(0, img)]), bg, camera(mpp), VEHICLE)
+    df = track_frames(iter([(0, img)]), bg, camera(mpp))
     r = df.iloc[0]
     assert r["ok"] == 0 and r["reason"] == "partly_visible"
     assert np.hypot(r["head_u_px"] - head[0], r["head_v_px"] - head[1]) < 0.5
@@ -145,12 +146,13 @@ def _synth_accuracy(name, seed, cam_name, every):
 
     sc = synth.make_scenario(name, seed)
     c = sc.camera(cam_name)
-    cam = Camera(cam_name, Path("unused.mp4"), c.fps, c.sample_every, c.mm_per_px,
-                 c.origin_px, c.travel, c.water_line_y_mm, c.t0_s)
-    veh = Vehicle(sc.length_m, sc.mass_kg, sc.cg_from_tail_m, sc.pitch_inertia_kgm2)
+    cam = vision_camera(Camera(cam_name, Path("unused.mp4"), c.fps, c.sample_every, c.mm_per_px,
+                               c.origin_px, c.travel, c.water_line_y_mm, c.t0_s),
+                        Vehicle(sc.length_m, sc.mass_kg, sc.cg_from_tail_m,
+                                sc.pitch_inertia_kgm2))
     ks = list(range(0, c.n_frames, every))
     frames = [cv2.cvtColor(render_frame(sc, cam_name, k), cv2.COLOR_BGR2GRAY) for k in ks]
-    df = track_frames(zip(ks, frames), median_background(frames), cam, veh)
+    df = track_frames(zip(ks, frames), median_background(frames), cam)
     import pandas as pd
 
     T = pd.DataFrame(synth.truth_rows(sc, cam_name, ks))
@@ -227,7 +229,7 @@ def test_underwater_partly_visible_rows_from_the_nose(name, seed):
 def test_orientation_of_a_run_follows_the_motion():
     # oracle: a body moving along +u by 5 px a frame has its nose toward +u; a
     # run measured the wrong way round is replaced by its other orientation
-    from pipeline.vision.detect import Detection
+    from pipeline.vision.body import Detection
     from pipeline.vision.underwater import orient_by_motion
 
     dets = []
@@ -255,9 +257,10 @@ def test_tracking_does_not_depend_on_opencvs_thread_count():
 
     sc = synth.make_scenario("paper", 0)
     c = sc.camera("underwater")
-    cam = Camera("underwater", Path("unused.mp4"), c.fps, c.sample_every, c.mm_per_px,
-                 c.origin_px, c.travel, c.water_line_y_mm, c.t0_s)
-    veh = Vehicle(sc.length_m, sc.mass_kg, sc.cg_from_tail_m, sc.pitch_inertia_kgm2)
+    cam = vision_camera(Camera("underwater", Path("unused.mp4"), c.fps, c.sample_every,
+                               c.mm_per_px, c.origin_px, c.travel, c.water_line_y_mm, c.t0_s),
+                        Vehicle(sc.length_m, sc.mass_kg, sc.cg_from_tail_m,
+                                sc.pitch_inertia_kgm2))
     ks = list(range(30, 160, 5))
     frames = [cv2.cvtColor(render_frame(sc, "underwater", k), cv2.COLOR_BGR2GRAY) for k in ks]
     bg = median_background(frames)
@@ -266,7 +269,7 @@ def test_tracking_does_not_depend_on_opencvs_thread_count():
         out = []
         for n in (1, 4):
             cv2.setNumThreads(n)
-            out.append(track_frames(zip(ks, frames), bg, cam, veh))
+            out.append(track_frames(zip(ks, frames), bg, cam))
             assert cv2.getNumThreads() == n
     finally:
         cv2.setNumThreads(old)
@@ -295,7 +298,7 @@ def test_nose_under_the_water_line_is_not_a_short_body(below_px):
     bg = np.full(img.shape, 180.0, np.float32)
     bg[int(wl_v) - 3:] = 120.0
     cam = camera(mpp, water_line_y_mm=-wl_v * mpp)
-    r = track_frames(iter([(0, img)]), bg, cam, VEHICLE).iloc[0]
+    r = track_frames(iter([(0, img)]), bg, cam).iloc[0]
     assert r["ok"] == 0 and r["cg_from"] == "tail_and_length", r["reason"]
     assert np.hypot(r["tail_u_px"] - tail[0], r["tail_v_px"] - tail[1]) < 0.5
     cg = tail + 0.54 * (head - tail)

@@ -30,13 +30,14 @@ def run(args) -> int:
     from pipeline.config import load_run
     from pipeline.errors import InputError
     from pipeline.ioutil import write_csv
+    from pipeline.stages import vision_camera
     from pipeline.vision import track_video
 
     cfg = load_run(args.run)
     cam = cfg.camera(args.camera)
     if args.every is not None and args.every < 1:
         raise InputError(f"--every must be an integer >= 1, got {args.every}")
-    df = track_video(Path(args.video), cam, cfg.vehicle, every=args.every,
+    df = track_video(Path(args.video), vision_camera(cam, cfg.vehicle), every=args.every,
                      overlay=args.overlay, quiet=args.quiet)
     write_csv(args.out, df)
     n_ok = int(df["ok"].sum())

@@ -2,7 +2,7 @@
 
 Library API
 -----------
-``track_video(video_path, camera, vehicle, every=None, overlay=None, quiet=True)``
+``track_video(video_path, camera, every=None, overlay=None, quiet=True)``
     -> ``pandas.DataFrame``, one row per sampled frame, columns in this order::
 
         t_s, frame, head_x_mm, head_y_mm, tail_x_mm, tail_y_mm,
@@ -10,8 +10,9 @@ Library API
         reason, cg_from, visible, length_mm, head_u_px, head_v_px, tail_u_px,
         tail_v_px, fit_rms, contrast
 
-    ``camera`` is a :class:`pipeline.config.Camera`, ``vehicle`` a
-    :class:`pipeline.config.Vehicle`. World frame, head, tail, CG and slope
+    ``camera`` is a :class:`pipeline.vision.camera.CameraModel` (the view
+    and the body's outline and CG station; the caller builds it from its
+    configuration). World frame, head, tail, CG and slope
     as in ``docs/formats.md``: ``x_mm = (u - u0) * mm_per_px``,
     ``y_mm = (v0 - v) * mm_per_px``; CG at ``cg_from_tail_m`` along
     tail->head (Eq. 21); slope below the horizontal direction of travel with
@@ -31,7 +32,7 @@ Library API
     (:mod:`pipeline.vision.underwater`).
     ``df.attrs``: ``frames_decoded``, ``frames_in_header``, ``fps_file``,
     ``every``, ``medium``, ``warnings`` (fps disagreement, truncation).
-``track_frames(frames, background, camera, vehicle, parallel=True)``
+``track_frames(frames, background, camera, parallel=True)``
     The same on ``(frame_index, grey image)`` pairs already in memory. On
     shore a sequence of 200 frames or more is measured in two pieces, the
     second in a forked worker where the platform allows (the rows are the
@@ -46,14 +47,21 @@ Library API
     a row of ``track.csv`` on the very frame it was measured on.
 
 Method: :mod:`pipeline.vision.background` (temporal median background,
-noise from the frame itself), :mod:`pipeline.vision.detect` (candidates,
-axis, sub-pixel ends from the width profile), :mod:`pipeline.vision.video`
-(frame-exact decoding without seeking). See ``docs/tracking.md``.
+noise from the frame itself), :mod:`pipeline.vision.candidates` (body
+candidates), :mod:`pipeline.vision.strip` (strips along the axis, width
+profile, edges, stern face), :mod:`pipeline.vision.fitting` (robust fits,
+the width-profile fit), :mod:`pipeline.vision.detect` (one frame's
+measurement and its flags), :mod:`pipeline.vision.tracker` (the running
+on-shore track), :mod:`pipeline.vision.pieces` (long sequences in parallel
+pieces), :mod:`pipeline.vision.underwater` (the under-water method),
+:mod:`pipeline.vision.video` (frame-exact decoding without seeking). See
+``docs/tracking.md``.
 """
 
+from pipeline.vision.camera import CameraModel, looks_from_below
 from pipeline.vision.overlay import draw_detection, draw_track_row
 from pipeline.vision.track import COLUMNS, EXTRA_COLUMNS, track_frames, track_video
 from pipeline.vision.video import read_frame
 
-__all__ = ["COLUMNS", "EXTRA_COLUMNS", "draw_detection", "draw_track_row", "read_frame",
-           "track_frames", "track_video"]
+__all__ = ["COLUMNS", "EXTRA_COLUMNS", "CameraModel", "draw_detection", "draw_track_row",
+           "looks_from_below", "read_frame", "track_frames", "track_video"]

@@ -12,7 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.vision.fitting import median1d
+
 MAD_TO_SIGMA = 1.4826  # Gaussian: sigma = 1.4826 * median absolute deviation
+# grid pixels of a darker background do not give the exposure gain [grey levels]
+DARK_BACKGROUND = 8.0
 
 
 def median_background(frames: list[np.ndarray], max_frames: int = 31) -> np.ndarray:
@@ -101,20 +105,6 @@ def sparse_grid(shape: tuple[int, int], n: int = 1024) -> tuple[np.ndarray, np.n
     return rr.ravel(), cc.ravel()
 
 
-def median1d(x: np.ndarray):
-    """``np.median`` of a 1-D array without NaN, the same value, fewer steps.
-
-    The middle order statistic (odd size) or the mean of the two middle ones
-    in the array's own precision (even size), as ``np.median`` computes it.
-    """
-    n = x.size
-    m = n // 2
-    if n % 2:
-        return np.partition(x, m)[m]
-    p = np.partition(x, (m - 1, m))
-    return (p[m - 1] + p[m]) / 2
-
-
 def gain_and_noise(frame: np.ndarray, background: np.ndarray,
                    grid: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
     """Exposure gain of ``frame`` against ``background`` and its noise sigma.
@@ -142,7 +132,7 @@ def gain_and_noise_samples(f: np.ndarray, b: np.ndarray, good: np.ndarray | None
     precomputed (the background is the same for every frame)."""
     f = f.astype(np.float32)
     if good is None:
-        good = b > 8.0
+        good = b > DARK_BACKGROUND
     if b_good is None:
         b_good = b[good]
     gain = float(median1d(f[good] / b_good)) if b_good.size > 100 else 1.0

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+
+from pipeline.errors import InputError
+from pipeline.ioutil import atomic_path
 
 HEAD_BGR = (0, 0, 255)     # red: nose tip
 TAIL_BGR = (255, 128, 0)   # blue: stern-face centre
@@ -72,3 +77,57 @@ def draw_track_row(frame: np.ndarray, row, cg_fraction: float | None = None) -> 
     if not (np.isfinite(head[0]) and np.isfinite(tail[0])):
         return draw_detection(frame, None, None, label=label)
     return draw_detection(frame, head, tail, ok=ok, cg_fraction=cg_fraction, label=label)
+
+
+class OverlaySink:
+    """Collect overlay frames into a video or a folder of PNG files (atomically)."""
+
+    def __init__(self, target, cg_fraction: float | None = None):
+        self.target = Path(target)
+        self.cg_fraction = cg_fraction
+        self.is_video = self.target.suffix.lower() in (".mp4", ".avi", ".mkv", ".mov")
+        self.writer = None
+        self._tmp = None
+        self._files: list[tuple[Path, Path]] = []
+        self._ctx = None
+        if not self.is_video:
+            self.target.mkdir(parents=True, exist_ok=True)
+
+    def add(self, k: int, gray: np.ndarray, det) -> None:
+        """Draw ``det`` (a :class:`pipeline.vision.body.Detection`) on frame ``k``."""
+        import cv2
+
+        img = draw_detection(gray, det.head_px, det.tail_px, ok=det.ok,
+                             cg_fraction=self.cg_fraction,
+                             label=f"frame {k} {det.reason}")
+        if self.is_video:
+            if self.writer is None:
+                self._ctx = atomic_path(self.target)
+                self._tmp = self._ctx.__enter__()
+                fourcc = cv2.VideoWriter_fourcc(*("mp4v" if self.target.suffix.lower() != ".avi"
+                                                  else "MJPG"))
+                self.writer = cv2.VideoWriter(str(self._tmp), fourcc, 25.0,
+                                              (img.shape[1], img.shape[0]))
+                if not self.writer.isOpened():
+                    raise InputError(f"{self.target}: cannot write the overlay video")
+            self.writer.write(img)
+        else:
+            path = self.target / f"frame_{k:06d}.png"
+            with atomic_path(path) as tmp:
+                if not cv2.imwrite(str(tmp), img):
+                    raise InputError(f"{path}: cannot write the overlay image")
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.release()
+            self._ctx.__exit__(None, None, None)
+            self.writer = None
+
+    def abort(self) -> None:
+        if self.writer is not None:
+            self.writer.release()
+            self.writer = None
+            try:
+                self._ctx.__exit__(RuntimeError, RuntimeError("aborted"), None)
+            except RuntimeError:
+                pass

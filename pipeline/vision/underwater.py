@@ -52,10 +52,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.vision.detect import (FACE_REACH, BodyModel, Detection, FrameContext, _line_fit,
-                                    fit_profile, sample_strip, visible_fraction)
-from pipeline.vision.detect import edges_sub as _edges_sub
-from pipeline.vision.detect import face_station as _face_station
+from pipeline.vision.body import BodyModel, Detection, FrameContext, visible_fraction
+from pipeline.vision.fitting import fit_profile
+from pipeline.vision.fitting import line_fit as _line_fit
+from pipeline.vision.strip import FACE_REACH, sample_strip
+from pipeline.vision.strip import edges_sub as _edges_sub
+from pipeline.vision.strip import face_station as _face_station
 
 MEDIAN_KSIZE = 5          # px, speckle suppression (keeps straight edges in place)
 RIDGE_WIN = 9             # px across the axis: local mean removed from the gradient
