@@ -1,18 +1,28 @@
-"""Tracking speed: every frame of a 1000-frame 1024 x 1024 video vs bare decoding.
+"""Tracking speed, as a user runs it: ``waterentry track VIDEO --every 1`` against bare decoding.
 
-The video (mp4v, 1000 fps) shows the paper's body moving and pitching across a
-textured background with sensor noise; it is written once to a temporary
-folder. Both rates are measured on the same file, interleaved, REPEATS times
-each: bare decoding is a loop of ``cv2.VideoCapture.read()``; tracking is
-``track_video(..., every=1)``. The ratio uses the best time of each (the
-machine may be shared; the best time is the least disturbed one).
-Target: tracking rate >= 0.5 x the bare decode rate. The same file is then
-tracked once by the under-water method (edges only, both orientations per
-frame), whose rate is reported against the same target.
+Whole command: the console script in a subprocess (start-up, imports,
+decoding, background, measurement, writing track.csv), on real video files:
+
+- the synthetic run of ``waterentry synth --scenario paper --seed 0`` (the
+  shipped run's videos: on shore 280 frames, under water 160 frames, 1024 x
+  1024 mp4v), rendered once to a temporary folder;
+- a 1000-frame 1024 x 1024 mp4v video of the paper's body moving and pitching
+  across a textured background with sensor noise (on shore; its poses are
+  known, so it also gives the accuracy).
+
+Bare decoding is a loop of ``cv2.VideoCapture.read()`` over the same file in
+this process (OpenCV already imported). Both are measured REPEATS times,
+interleaved; the ratio of the rates uses the best time of each (the machine
+may be shared; the best time is the least disturbed one). Targets: whole
+command >= 0.7 x the bare decode rate on shore, >= 0.5 under water.
+The 1000-frame video is also tracked in this process (``track_video``) for
+the time split and the accuracy.
 """
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -23,6 +33,7 @@ N_FRAMES = 1000
 SIZE = 1024
 MPP = 4.0
 REPEATS = 3
+TARGET = {"onshore": 0.7, "underwater": 0.5}
 
 
 def _pose(k: int):
@@ -91,16 +102,96 @@ def _write_video(path: Path) -> None:
 
 def main() -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "bench.mp4"
+        tmp = Path(tmp)
+        t0 = time.perf_counter()
+        run = tmp / "synth"
+        subprocess.run(_console() + ["synth", str(run), "--scenario", "paper", "--seed", "0",
+                                     "--quiet"], check=True)
+        print(f"   rendered the paper run (synth) in {time.perf_counter() - t0:.1f} s")
+        path = tmp / "bench.mp4"
         t0 = time.perf_counter()
         _write_video(path)
         print(f"   wrote {N_FRAMES} frames {SIZE}x{SIZE} in {time.perf_counter() - t0:.1f} s")
-        return _measure(path)
+        _write_run(tmp / "bench.toml", path)
+        out = {"whole_command": {
+            "paper_onshore": _whole_command(run / "onshore.mp4", run / "run.toml", "onshore", tmp),
+            "paper_underwater": _whole_command(run / "underwater.mp4", run / "run.toml",
+                                               "underwater", tmp),
+            "bench_onshore": _whole_command(path, tmp / "bench.toml", "onshore", tmp)}}
+        out.update(_measure(path))
+        return out
+
+
+def _console() -> list[str]:
+    """The console script of this environment (or the module, where it is not installed)."""
+    exe = Path(sys.executable).with_name("waterentry")
+    return [str(exe)] if exe.is_file() else [sys.executable, "-m", "pipeline.cli"]
+
+
+def _write_run(path: Path, video: Path) -> None:
+    """run.toml of the 1000-frame video: the paper's body at MPP mm/px, 1000 fps."""
+    path.write_text(f"""[run]
+name = "bench"
+[vehicle]
+length_m = 2.0
+mass_kg = 65.1
+cg_from_tail_m = 1.08
+pitch_inertia_kgm2 = 33.56
+[water]
+density_kgm3 = 1000.0
+g_ms2 = 9.81
+[camera.onshore]
+video = "{video.name}"
+fps = 1000.0
+sample_every = 1
+mm_per_px = {MPP}
+origin_px = [0.0, {float(SIZE)}]
+travel = 1
+water_line_y_mm = -1e5
+t0_s = 0.0
+""")
+
+
+def _bare_decode(path: Path) -> tuple[int, float]:
+    """Frames and seconds of a plain ``VideoCapture.read()`` loop over ``path``."""
+    import cv2
+
+    cap = cv2.VideoCapture(str(path))
+    t0 = time.perf_counter()
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    dt = time.perf_counter() - t0
+    cap.release()
+    return n, dt
+
+
+def _whole_command(video: Path, run: Path, camera: str, tmp: Path) -> dict:
+    """``waterentry track VIDEO --every 1`` (a subprocess) against bare decoding."""
+    out = tmp / f"track_{camera}.csv"
+    cmd = _console() + ["track", str(video), "--run", str(run), "--camera", camera,
+                        "--every", "1", "--out", str(out), "--quiet"]
+    t_decs, t_cmds = [], []
+    for _ in range(REPEATS):
+        n, dt = _bare_decode(video)
+        t_decs.append(dt)
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, stderr=subprocess.DEVNULL)
+        t_cmds.append(time.perf_counter() - t0)
+    rows = sum(1 for _ in out.open()) - 1
+    dec_rate, cmd_rate = n / min(t_decs), rows / min(t_cmds)
+    ratio = cmd_rate / dec_rate
+    target = TARGET["underwater" if "under" in camera else "onshore"]
+    print(f"   {video.name} ({camera}, {n} frames): whole command {cmd_rate:.0f} frames/s "
+          f"(best of {', '.join(f'{x:.2f}' for x in t_cmds)} s), bare decode {dec_rate:.0f} "
+          f"frames/s (best of {', '.join(f'{x:.2f}' for x in t_decs)} s), ratio {ratio:.2f} "
+          f"(target >= {target}) {'PASS' if ratio >= target else 'FAIL'}")
+    return {"frames": n, "command_fps": cmd_rate, "decode_fps": dec_rate, "ratio": ratio,
+            "target_ratio": target}
 
 
 def _measure(path: Path) -> dict:
-    import cv2
-
+    """``track_video`` in this process on the 1000-frame video: time split and accuracy."""
     from pipeline.model.geometry import Shape
     from pipeline.vision import CameraModel, track_video
 
@@ -108,16 +199,8 @@ def _measure(path: Path) -> dict:
                       Shape.paper(2.0), 1.08)
     t_decs, t_trks, splits = [], [], []
     for _ in range(REPEATS):
-        cap = cv2.VideoCapture(str(path))
-        t0 = time.perf_counter()
-        n = 0
-        while True:
-            ok, _ = cap.read()
-            if not ok:
-                break
-            n += 1
-        t_decs.append(time.perf_counter() - t0)
-        cap.release()
+        n, dt = _bare_decode(path)
+        t_decs.append(dt)
         t0 = time.perf_counter()
         df = track_video(path, cam, every=1, quiet=True)
         t_trks.append(time.perf_counter() - t0)
@@ -129,37 +212,23 @@ def _measure(path: Path) -> dict:
     trk_rate = len(df) / t_trk
     ratio = trk_rate / dec_rate
     print(f"   bare decode: {dec_rate:.0f} frames/s ({n} frames)")
-    print(f"   tracking   : {trk_rate:.0f} frames/s ({len(df)} frames, ok {df['ok'].mean():.3f})")
+    print(f"   in process : {trk_rate:.0f} frames/s ({len(df)} frames, ok {df['ok'].mean():.3f})")
     head_rms, tail_rms = _accuracy(df)
     print(f"   accuracy   : head {head_rms:.2f} px, tail {tail_rms:.2f} px RMS on the ok frames")
-    print(f"   ratio      : {ratio:.2f} (target >= 0.5) {'PASS' if ratio >= 0.5 else 'FAIL'}")
+    print(f"   ratio      : {ratio:.2f} (in process: track_video against bare decoding)")
     # time split of the fastest tracking run (decode = decoding, grey
     # conversion and keeping the frames; background; measure)
     tm = splits[int(np.argmin(t_trks))]
     route = df.attrs.get("grey_route", "?")
     print("   tracking time split [s]: " + ", ".join(f"{k} {v:.2f}" for k, v in tm.items())
           + f" (grey frames from: {route})")
-    # the same file through the under-water method (a camera named
-    # "underwater", no surface in view), once: its speed only. It orients a
-    # track by its motion, nose first, which this back-and-forth path does
-    # not follow, so its ends are no accuracy figure here
-    uw = CameraModel("underwater", MPP, (0.0, float(SIZE)), 1e5, 1000.0, 0.0, 5, 1,
-                     Shape.paper(2.0), 1.08)
-    t0 = time.perf_counter()
-    df_uw = track_video(path, uw, every=1, quiet=True)
-    uw_rate = len(df_uw) / (time.perf_counter() - t0)
-    print(f"   under-water method: {uw_rate:.0f} frames/s, ratio {uw_rate / dec_rate:.2f} "
-          f"(target >= 0.5) {'PASS' if uw_rate / dec_rate >= 0.5 else 'FAIL'}")
     return {"decode_fps": dec_rate, "track_fps": trk_rate, "ratio": ratio,
-            "ok_fraction": float(df["ok"].mean()), "target_ratio": 0.5,
+            "ok_fraction": float(df["ok"].mean()),
             "head_rms_px": head_rms, "tail_rms_px": tail_rms,
-            "timing_s": tm, "grey_route": route,
-            "underwater_fps": uw_rate, "underwater_ratio": uw_rate / dec_rate}
+            "timing_s": tm, "grey_route": route}
 
 
 if __name__ == "__main__":
-    import sys
-
     if len(sys.argv) > 1:  # an existing video: measure only
         _measure(Path(sys.argv[1]))
     else:

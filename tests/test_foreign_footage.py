@@ -65,7 +65,8 @@ def _coverage(pts):
 
 
 def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles: int = 0,
-                 noise: float = 2.0, entry: bool = False, highlight: float = 0.0):
+                 noise: float = 2.0, entry: bool = False, highlight: float = 0.0,
+                 blur: float = 0.0):
     import cv2
 
     rng = np.random.default_rng(seed)
@@ -137,7 +138,10 @@ def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles:
             top = int(wl_v)
             img[:top] = 0.6 * img[2 * top - 1:top - 1:-1]
         img += rng.normal(0.0, noise, img.shape)
-        vw.write(np.clip(img + 0.5, 0, 255).astype(np.uint8))
+        frame = np.clip(img + 0.5, 0, 255).astype(np.uint8)
+        if blur > 0:    # a soft lens (after the noise: the sensor's grain is blurred too)
+            frame = cv2.GaussianBlur(frame, (0, 0), blur)
+        vw.write(frame)
         rows.append((k, *head, *tail, float(np.degrees(ang))))
     vw.release()
     truth = pd.DataFrame(rows, columns=["frame", "hu", "hv", "tu", "tv", "slope_deg"])
@@ -190,9 +194,10 @@ def _text(col: pd.Series) -> np.ndarray:
 
 
 def _metrics(folder: Path, camera: str, bubbles: int = 0, noise: float = 2.0,
-             entry: bool = False, highlight: float = 0.0) -> dict:
+             entry: bool = False, highlight: float = 0.0, blur: float = 0.0,
+             seed: int = 0) -> dict:
     _, truth, mpp, wl_v = _write_scene(folder, camera, bubbles=bubbles, noise=noise,
-                                       entry=entry, highlight=highlight)
+                                       entry=entry, highlight=highlight, blur=blur, seed=seed)
     df = _track(folder, camera)
     assert len(df) == len(truth)
     eh, et, swap, es = _errors(df, truth)
@@ -226,7 +231,8 @@ def _metrics(folder: Path, camera: str, bubbles: int = 0, noise: float = 2.0,
                 swaps=int(np.sum(swap & meas)),
                 head_rms=rms(eh, full & meas), tail_rms=rms(et, full & meas),
                 slope_rms=rms(es, full & meas),
-                head_rms_ok=rms(eh, ok), tail_rms_ok=rms(et, ok), slope_rms_ok=rms(es, ok))
+                head_rms_ok=rms(eh, ok), tail_rms_ok=rms(et, ok), slope_rms_ok=rms(es, ok),
+                worst_ok=float(np.max(np.maximum(eh, et)[ok])) if ok.any() else float("nan"))
 
 
 @pytest.mark.parametrize("camera", ["onshore", "underwater"])
@@ -263,6 +269,19 @@ def test_foreign_footage_on_shore_nose_into_the_water(tmp_path):
     assert m["head_rms"] < 1.0 and m["tail_rms"] < 1.0 and m["slope_rms"] < 0.3, m
     assert m["part_ends"] == 0, m
     assert m["part_n"] >= 2 and m["part_cg_max_mm"] < 30.0, m
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_foreign_footage_on_shore_blurred_nose_at_the_water_line_is_not_ok(tmp_path, seed):
+    # the flight into the water, a lens blur of 1 px and noise of 8 grey
+    # levels: where the nose reaches the water line its blurred tip merges
+    # with the line, and the fit ended 3.5-6 px off along the axis (length
+    # 2-3 % off, within the 5 % of the length check) flagged ok. No ok row
+    # may have an end more than 3 px off (the poor_fit rows after it, nose
+    # in the water, may even be the wrong way round: no target for those)
+    m = _metrics(tmp_path, "onshore", entry=True, blur=1.0, noise=8.0, seed=seed)
+    assert m["full"] >= 20 and m["ok_frac"] >= 0.9, m
+    assert m["worst_ok"] <= 3.0, {k: m[k] for k in ("full", "ok_frac", "worst_ok")}
 
 
 @pytest.mark.parametrize("bubbles, noise", [(10, 2.0), (30, 2.0), (30, 6.0)])

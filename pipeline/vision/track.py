@@ -20,7 +20,7 @@ from pipeline.vision.body import BodyModel, FrameContext
 from pipeline.vision.camera import CameraModel
 from pipeline.vision.overlay import OverlaySink
 from pipeline.vision.pieces import chunk_bounds, detect_pieces
-from pipeline.vision.tracker import detect_frames
+from pipeline.vision.tracker import detect_frames, flag_length_outliers
 from pipeline.vision.video import FrameReader, fps_disagreement, probe
 
 COLUMNS = ["t_s", "frame", "head_x_mm", "head_y_mm", "tail_x_mm", "tail_y_mm",
@@ -233,13 +233,19 @@ def track_frames(frames, background: np.ndarray, camera: CameraModel,
         else:
             pieces = None
         try:
+            # frames held in memory (on shore) are drawn once the whole track
+            # is checked; a sequence streamed from the file is drawn as measured
+            held = pieces is not None
             if pieces is None or len(pieces) == 1:
-                dets = detect_frames(frames, background, ctx, medium, sink, progress)
+                dets = detect_frames(frames, background, ctx, medium,
+                                     None if held else sink, progress)
             else:
                 dets = detect_pieces(frames, pieces, background, ctx, medium, progress)
-                if sink is not None:
-                    for (k, img), (_, det) in zip(frames, dets):
-                        sink.add(k, img, det)
+            if medium != "water":
+                flag_length_outliers(dets)
+            if sink is not None and held:
+                for (k, img), (_, det) in zip(frames, dets):
+                    sink.add(k, img, det)
             if sink is not None:
                 sink.close()
         except BaseException:

@@ -36,6 +36,14 @@ class TrackerTuning:
     plausible: float = 0.25     # both ends within this share of the length of the prediction
     max_gap: int = 2            # the one-strip path: at most one frame skipped
     max_extrapolation: float = 6.0  # gaps [measurement spacings] the velocity is carried over
+    # the body is rigid: its length in one camera is the same in every frame.
+    # A whole-body row whose length departs from the median of the track's
+    # whole-body rows by more than this [px] has an end off along the axis by
+    # about as much (the nose cut by the water line and blurred into it, an
+    # end slid into a splash) and is not ok. The median, not the vehicle's
+    # length, so that a scale off by a per cent or two does not count.
+    length_spread_px: float = 3.0
+    length_min_rows: int = 5    # fewer whole-body rows: no median to compare with
 
 
 TRACKER = TrackerTuning()
@@ -211,6 +219,25 @@ class Foreground:
         gain, sigma = gain_and_noise_samples(frame.reshape(-1).take(self.grid), self.bg_grid,
                                              self.bg_good_mask, self.bg_good)
         return BoundForeground(self, frame, gain, sigma)
+
+
+def flag_length_outliers(dets: list[tuple[int, Detection]]) -> int:
+    """Whole-body rows whose length is off the track's median length: ``length_mismatch``.
+
+    ``dets`` are the detections of a whole on-shore track (changed in place).
+    Returns how many rows were flagged.
+    """
+    ok = [det for _, det in dets if det.ok]
+    if len(ok) < TRACKER.length_min_rows:
+        return 0
+    med = float(np.median([det.length_px for det in ok]))
+    n = 0
+    for det in ok:
+        if abs(det.length_px - med) > TRACKER.length_spread_px:
+            det.ok = False
+            det.reason = "length_mismatch"
+            n += 1
+    return n
 
 
 def detect_frames(frames, background, ctx, medium, sink=None, progress=None):
