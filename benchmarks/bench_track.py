@@ -21,6 +21,7 @@ the time split and the accuracy.
 
 from __future__ import annotations
 
+import resource
 import subprocess
 import sys
 import tempfile
@@ -171,13 +172,16 @@ def _whole_command(video: Path, run: Path, camera: str, tmp: Path) -> dict:
     out = tmp / f"track_{camera}.csv"
     cmd = _console() + ["track", str(video), "--run", str(run), "--camera", camera,
                         "--every", "1", "--out", str(out), "--quiet"]
-    t_decs, t_cmds = [], []
+    t_decs, t_cmds, cpu = [], [], []
     for _ in range(REPEATS):
         n, dt = _bare_decode(video)
         t_decs.append(dt)
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, stderr=subprocess.DEVNULL)
         t_cmds.append(time.perf_counter() - t0)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
     rows = sum(1 for _ in out.open()) - 1
     dec_rate, cmd_rate = n / min(t_decs), rows / min(t_cmds)
     ratio = cmd_rate / dec_rate
@@ -185,9 +189,10 @@ def _whole_command(video: Path, run: Path, camera: str, tmp: Path) -> dict:
     print(f"   {video.name} ({camera}, {n} frames): whole command {cmd_rate:.0f} frames/s "
           f"(best of {', '.join(f'{x:.2f}' for x in t_cmds)} s), bare decode {dec_rate:.0f} "
           f"frames/s (best of {', '.join(f'{x:.2f}' for x in t_decs)} s), ratio {ratio:.2f} "
-          f"(target >= {target}) {'PASS' if ratio >= target else 'FAIL'}")
+          f"(target >= {target}) {'PASS' if ratio >= target else 'FAIL'}; the command's CPU "
+          f"time {', '.join(f'{x:.2f}' for x in cpu)} s")
     return {"frames": n, "command_fps": cmd_rate, "decode_fps": dec_rate, "ratio": ratio,
-            "target_ratio": target}
+            "target_ratio": target, "command_cpu_s": min(cpu)}
 
 
 def _measure(path: Path) -> dict:
