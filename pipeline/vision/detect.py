@@ -51,7 +51,7 @@ import numpy as np
 
 from pipeline.vision.body import (BodyModel, Detection, FrameContext, expected_radius,
                                   move_axis, visible_fraction)
-from pipeline.vision.fitting import ProfileFit, fit_profile, line_fit
+from pipeline.vision.fitting import GAUSS_NEWTON, ProfileFit, fit_profile, line_fit
 from pipeline.vision.strip import (FACE, body_contrast, edge_midpoints, face_station,
                                    sample_strip, width_profile)
 
@@ -83,7 +83,6 @@ class MeasureTuning:
     axis_passes: int = 2               # intensity-centroid passes
     edge_passes: int = 2               # edge-midpoint passes ...
     settled: tuple[float, float] = (0.02, 1e-4)  # ... until the correction (a [px], b) is below
-    fit_iterations: int = 10           # Gauss-Newton iterations of the full path
     continuity_margin: float = 1.5     # orientations closer than this cost ratio: continuity
     fast_iterations: int = 2           # Gauss-Newton iterations of the tracking path
     mid_step: int = 4                  # tracking path: column spacing of the body's middle ...
@@ -292,7 +291,7 @@ def measure(ctx: FrameContext, src, sigma: float, center: np.ndarray, direction:
     opts = []
     for rv in (False, True):
         f = fit_profile(body, s, w, valid, reverse=rv, fix_scale=False, init=inits[rv],
-                        max_iter=MEASURE.fit_iterations)
+                        max_iter=GAUSS_NEWTON.max_iter)
         if f is not None:
             opts.append((f, rv))
     if not opts:

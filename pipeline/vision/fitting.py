@@ -28,6 +28,7 @@ class GaussNewtonTuning:
     """The width-profile fit (:func:`fit_profile`): windows, weights, step limits."""
 
     min_columns: int = 10             # fewer valid columns: nothing to fit
+    max_iter: int = 10                # iterations from the template's start
     window: tuple[float, float] = (-0.2, 1.2)    # columns used, [lengths] from the tail
     cost_window: tuple[float, float] = (-0.1, 1.1)  # columns of the cost, [lengths]
     huber_k: float = 2.0              # residuals above k * MAD are down-weighted
@@ -119,7 +120,8 @@ class ProfileFit:
 
 def fit_profile(body, s: np.ndarray, w: np.ndarray, valid: np.ndarray,
                 reverse: bool, fix_scale: bool, init: tuple[float, float, float] | None = None,
-                max_iter: int = 10, col_w: np.ndarray | None = None) -> ProfileFit | None:
+                max_iter: int = GAUSS_NEWTON.max_iter,
+                col_w: np.ndarray | None = None) -> ProfileFit | None:
     """Fit ``w(s)`` by ``amp * scale * width((s - s_tail) / scale)`` (head toward +s).
 
     With ``reverse`` the head points toward -s (the profile is mirrored and
@@ -158,7 +160,7 @@ _RIDGE3 = GAUSS_NEWTON.ridge * np.eye(3)
 
 
 def gauss_newton(body, sv: np.ndarray, wv: np.ndarray, p: np.ndarray,
-                 fix_scale: bool, reverse: bool, max_iter: int = 10,
+                 fix_scale: bool, reverse: bool, max_iter: int = GAUSS_NEWTON.max_iter,
                  col_w: np.ndarray | None = None) -> ProfileFit | None:
     """Huber-weighted Gauss-Newton on (s_tail, scale, amp) from the start ``p``.
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.kinematics import cg_and_slope
+from pipeline.progress import Progress
 from pipeline.vision.background import median_background
 from pipeline.vision.body import BodyModel, FrameContext
 from pipeline.vision.camera import CameraModel
@@ -163,8 +164,6 @@ class _Decoded:
 
 
 def _track_video(video_path: Path, camera: CameraModel, every: int, overlay, quiet, medium):
-    from pipeline.progress import Progress
-
     pandas_ready = _preload("pandas")
     info = probe(video_path)
     notes = []
