@@ -13,7 +13,7 @@ from pipeline.errors import InputError
 from pipeline.model.geometry import Shape
 from pipeline.vision import CameraModel, track_video
 from pipeline.vision.body import Detection
-from pipeline.vision.tracker import TRACKER, flag_length_outliers
+from pipeline.vision.tracker import TRACKER, flag_track
 
 VISION = Path(__file__).resolve().parents[1] / "pipeline" / "vision"
 
@@ -63,7 +63,7 @@ def test_a_length_off_the_track_median_is_not_ok():
     # a rigid body: 276 px in every frame; one row 3.5 px long, one 2.9 px short
     lens = [276.0, 276.2, 275.8, 276.1, 275.9, 279.5, 273.1]
     dets = [(k, _det(x)) for k, x in enumerate(lens)] + [(7, _det(250.0, ok=False))]
-    assert flag_length_outliers(dets) == 1
+    assert flag_track(dets) == 1
     assert [d.ok for _, d in dets] == [True] * 5 + [False, True, False]
     assert dets[5][1].reason == "length_mismatch" and dets[7][1].reason == "partly_visible"
 
@@ -71,4 +71,4 @@ def test_a_length_off_the_track_median_is_not_ok():
 def test_too_few_whole_rows_have_no_median_to_compare_with():
     dets = [(k, _det(x)) for k, x in enumerate([276.0, 290.0, 260.0])]
     assert TRACKER.length_min_rows > 3
-    assert flag_length_outliers(dets) == 0 and all(d.ok for _, d in dets)
+    assert flag_track(dets) == 0 and all(d.ok for _, d in dets)

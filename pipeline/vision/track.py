@@ -21,7 +21,7 @@ from pipeline.vision.body import BodyModel, FrameContext
 from pipeline.vision.camera import CameraModel
 from pipeline.vision.overlay import OverlaySink
 from pipeline.vision.pieces import chunk_bounds, detect_pieces
-from pipeline.vision.tracker import detect_frames, flag_length_outliers
+from pipeline.vision.tracker import detect_frames, flag_track
 from pipeline.vision.video import FrameReader, fps_disagreement, probe
 
 COLUMNS = ["t_s", "frame", "head_x_mm", "head_y_mm", "tail_x_mm", "tail_y_mm",
@@ -241,7 +241,7 @@ def track_frames(frames, background: np.ndarray, camera: CameraModel,
             else:
                 dets = detect_pieces(frames, pieces, background, ctx, medium, progress)
             if medium != "water":
-                flag_length_outliers(dets)
+                flag_track(dets)
             if sink is not None and held:
                 for (k, img), (_, det) in zip(frames, dets):
                     sink.add(k, img, det)

@@ -221,17 +221,19 @@ class Foreground:
         return BoundForeground(self, frame, gain, sigma)
 
 
-def flag_length_outliers(dets: list[tuple[int, Detection]]) -> int:
-    """Whole-body rows whose length is off the track's median length: ``length_mismatch``.
+def flag_track(dets: list[tuple[int, Detection]]) -> int:
+    """The checks of a finished on-shore track on its whole-body (ok) rows.
 
-    ``dets`` are the detections of a whole on-shore track (changed in place).
+    A length off the track's median length: ``length_mismatch`` (checked on
+    the finished track, so that the tracking itself does not change).
+    ``dets`` (the detections of the whole track) are changed in place.
     Returns how many rows were flagged.
     """
+    n = 0
     ok = [det for _, det in dets if det.ok]
     if len(ok) < TRACKER.length_min_rows:
-        return 0
+        return n
     med = float(np.median([det.length_px for det in ok]))
-    n = 0
     for det in ok:
         if abs(det.length_px - med) > TRACKER.length_spread_px:
             det.ok = False
