@@ -125,7 +125,6 @@ class _Decoded:
         self.pool_stride = max(1, (n_hdr // BACKGROUND_POOL) if n_hdr else 10)
         self.kept: dict[int, np.ndarray] = {}
         self.pool: list[np.ndarray] = []
-        self.n_sampled_est = n_est
         # the frames kept for the measurement go into one block (one
         # allocation, large pages) in the order they are measured; beyond the
         # header's count (or without one) each frame gets its own array
@@ -164,8 +163,8 @@ class _Decoded:
 
 
 def _track_video(video_path: Path, camera: CameraModel, every: int, overlay, quiet, medium):
-    pandas_ready = _preload("pandas")
     info = probe(video_path)
+    pandas_ready = _preload("pandas")
     notes = []
     msg = fps_disagreement(info, camera.fps)
     if msg:
