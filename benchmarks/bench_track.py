@@ -113,7 +113,7 @@ def main() -> dict:
         t0 = time.perf_counter()
         _write_video(path)
         print(f"   wrote {N_FRAMES} frames {SIZE}x{SIZE} in {time.perf_counter() - t0:.1f} s")
-        _write_run(tmp / "bench.toml", path)
+        _write_run(tmp / "bench.toml", path, run / "run.toml")
         out = {"whole_command": {
             "paper_onshore": _whole_command(run / "onshore.mp4", run / "run.toml", "onshore", tmp),
             "paper_underwater": _whole_command(run / "underwater.mp4", run / "run.toml",
@@ -129,19 +129,11 @@ def _console() -> list[str]:
     return [str(exe)] if exe.is_file() else [sys.executable, "-m", "pipeline.cli"]
 
 
-def _write_run(path: Path, video: Path) -> None:
-    """run.toml of the 1000-frame video: the paper's body at MPP mm/px, 1000 fps."""
-    path.write_text(f"""[run]
-name = "bench"
-[vehicle]
-length_m = 2.0
-mass_kg = 65.1
-cg_from_tail_m = 1.08
-pitch_inertia_kgm2 = 33.56
-[water]
-density_kgm3 = 1000.0
-g_ms2 = 9.81
-[camera.onshore]
+def _write_run(path: Path, video: Path, like: Path) -> None:
+    """run.toml of the 1000-frame video: the run, vehicle and water of the
+    rendered run ``like`` (the paper's body) and a camera at MPP mm/px, 1000 fps."""
+    text = like.read_text()
+    path.write_text(text[:text.index("[camera.")] + f"""[camera.onshore]
 video = "{video.name}"
 fps = 1000.0
 sample_every = 1
