@@ -232,7 +232,8 @@ def _metrics(folder: Path, camera: str, bubbles: int = 0, noise: float = 2.0,
                 head_rms=rms(eh, full & meas), tail_rms=rms(et, full & meas),
                 slope_rms=rms(es, full & meas),
                 head_rms_ok=rms(eh, ok), tail_rms_ok=rms(et, ok), slope_rms_ok=rms(es, ok),
-                worst_ok=float(np.max(np.maximum(eh, et)[ok])) if ok.any() else float("nan"))
+                worst_ok=float(np.max(np.maximum(eh, et)[ok])) if ok.any() else float("nan"),
+                reasons=sorted(set(_text(df["reason"]))))
 
 
 @pytest.mark.parametrize("camera", ["onshore", "underwater"])
@@ -282,6 +283,16 @@ def test_foreign_footage_on_shore_blurred_nose_at_the_water_line_is_not_ok(tmp_p
     m = _metrics(tmp_path, "onshore", entry=True, blur=1.0, noise=8.0, seed=seed)
     assert m["full"] >= 20 and m["ok_frac"] >= 0.9, m
     assert m["worst_ok"] <= 3.0, {k: m[k] for k in ("full", "ok_frac", "worst_ok")}
+
+
+def test_foreign_footage_on_shore_reasons_are_the_documented_ones(tmp_path):
+    # the same flight, seed 3: the last frame (the body almost gone under the
+    # line) came out with the tracking path's internal "partly_visible_fast"
+    m = _metrics(tmp_path, "onshore", entry=True, blur=1.0, noise=8.0, seed=3)
+    documented = {"", "partly_visible", "no_end_visible", "not_found", "no_contrast",
+                  "poor_fit", "length_mismatch", "orientation_unsure"}
+    assert set(m["reasons"]) <= documented, m["reasons"]
+    assert m["worst_ok"] <= 3.0, m["worst_ok"]
 
 
 @pytest.mark.parametrize("bubbles, noise", [(10, 2.0), (30, 2.0), (30, 6.0)])

@@ -140,7 +140,10 @@ class OnshoreTracker:
         for det in tried:
             if det.head_px is not None:
                 return det
-        return tried[0] if tried else Detection()
+        # the tracking path's "partly_visible_fast" only asks for the full
+        # measurement; it is no reason to report
+        said = [det for det in tried if det.reason != "partly_visible_fast"]
+        return said[0] if said else Detection()
 
     def _plausible(self, det: Detection, pred) -> bool:
         h, t = pred
