@@ -105,6 +105,20 @@ def run_body(cfg: RunConfig) -> Body:
     return make_body(cfg.vehicle, cfg.water, str(cfg.path))
 
 
+def vision_camera(cfg: RunConfig, name: str):
+    """The tracker's :class:`pipeline.vision.camera.CameraModel` of ``[camera.<name>]``:
+    its view and the run's body (the shape table checked as for the model)."""
+    # imported here: loading pipeline.vision loads OpenCV, which a simulation never needs
+    from pipeline.vision.camera import CameraModel
+
+    cam = cfg.camera(name)
+    body = run_body(cfg)
+    return CameraModel(name=cam.name, mm_per_px=cam.mm_per_px, origin_px=cam.origin_px,
+                       water_line_y_mm=cam.water_line_y_mm, fps=cam.fps, t0_s=cam.t0_s,
+                       sample_every=cam.sample_every, travel=cam.travel, shape=body.shape,
+                       cg_from_tail_m=cfg.vehicle.cg_from_tail_m, length_m=cfg.vehicle.length_m)
+
+
 def entry_state(es: dict, where: str) -> EntryState:
     """:class:`pipeline.model.EntryState` from entry-state keys (entry_state.json).
 

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from pipeline import adapter
 from pipeline.config import RunConfig
 from pipeline.ioutil import write_csv
 from pipeline.stages import catalog as C
 from pipeline.stages.runner import Stage
 from pipeline.vision import track_video
 
-MODULES = ["pipeline.vision", "pipeline.kinematics", "pipeline.model.geometry"]
+MODULES = ["pipeline.vision", "pipeline.kinematics", "pipeline.model.geometry", "pipeline.adapter"]
 
 
 def track_camera(cfg: RunConfig, name: str, video: Path | None = None, every: int | None = None,
@@ -24,7 +25,8 @@ def track_camera(cfg: RunConfig, name: str, video: Path | None = None, every: in
     video = cam.video if video is None else Path(video)
     if video == cam.video:
         C.require_file(video, f"[camera.{name}] video")
-    return track_video(video, cam, cfg.vehicle, every=every, overlay=overlay, quiet=quiet)
+    return track_video(video, adapter.vision_camera(cfg, name), every=every, overlay=overlay,
+                       quiet=quiet)
 
 
 def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
