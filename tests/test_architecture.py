@@ -111,8 +111,8 @@ def test_the_checker_sees_imports_inside_functions(tmp_path):
     assert inside("pipeline.stages.runner", ["pipeline.stages"])
     assert not inside("pipeline.stages_old", ["pipeline.stages"])
     # and a real import of the tree is reported with its place
-    assert any(b.startswith("pipeline/vision/track.py:") and "pipeline.config" in b
-               for b in offending(["pipeline.vision"], ["pipeline.config"]))
+    assert any(b.startswith("pipeline/vision/track.py:") and "pipeline.errors" in b
+               for b in offending(["pipeline.vision"], ["pipeline.errors"]))
 
 
 def test_every_part_named_exists():

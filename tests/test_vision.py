@@ -14,9 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.config import Camera, Vehicle
 from pipeline.model.geometry import Shape
-from pipeline.stages import vision_camera
 from pipeline.vision import CameraModel, track_frames
 from pipeline.vision.background import median_background
 from pipeline.vision.body import BodyModel
@@ -146,10 +144,8 @@ def _synth_accuracy(name, seed, cam_name, every):
 
     sc = synth.make_scenario(name, seed)
     c = sc.camera(cam_name)
-    cam = vision_camera(Camera(cam_name, Path("unused.mp4"), c.fps, c.sample_every, c.mm_per_px,
-                               c.origin_px, c.travel, c.water_line_y_mm, c.t0_s),
-                        Vehicle(sc.length_m, sc.mass_kg, sc.cg_from_tail_m,
-                                sc.pitch_inertia_kgm2))
+    cam = CameraModel(cam_name, c.mm_per_px, c.origin_px, c.water_line_y_mm, c.fps, c.t0_s,
+                      c.sample_every, c.travel, sc.shape, sc.cg_from_tail_m, sc.length_m)
     ks = list(range(0, c.n_frames, every))
     frames = [cv2.cvtColor(render_frame(sc, cam_name, k), cv2.COLOR_BGR2GRAY) for k in ks]
     df = track_frames(zip(ks, frames), median_background(frames), cam)
@@ -257,10 +253,8 @@ def test_tracking_does_not_depend_on_opencvs_thread_count():
 
     sc = synth.make_scenario("paper", 0)
     c = sc.camera("underwater")
-    cam = vision_camera(Camera("underwater", Path("unused.mp4"), c.fps, c.sample_every,
-                               c.mm_per_px, c.origin_px, c.travel, c.water_line_y_mm, c.t0_s),
-                        Vehicle(sc.length_m, sc.mass_kg, sc.cg_from_tail_m,
-                                sc.pitch_inertia_kgm2))
+    cam = CameraModel("underwater", c.mm_per_px, c.origin_px, c.water_line_y_mm, c.fps,
+                      c.t0_s, c.sample_every, c.travel, sc.shape, sc.cg_from_tail_m, sc.length_m)
     ks = list(range(30, 160, 5))
     frames = [cv2.cvtColor(render_frame(sc, "underwater", k), cv2.COLOR_BGR2GRAY) for k in ks]
     bg = median_background(frames)

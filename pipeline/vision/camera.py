@@ -1,7 +1,7 @@
 """What the tracker needs to know of a camera view and of the body it films.
 
 A :class:`CameraModel` is built by the caller (from a run's configuration,
-see ``pipeline.stages.vision_camera``, or directly); the vision package reads
+see ``pipeline.adapter.vision_camera``, or directly); the vision package reads
 no configuration of its own.
 """
 
