@@ -303,7 +303,7 @@ def measure(ctx: FrameContext, src, sigma: float, center: np.ndarray, direction:
 
     # orientation: profile first, continuity in time when the profile is unsure
     opts.sort(key=lambda o: o[0].cost)
-    margin = (opts[1][0].cost / max(opts[0][0].cost, 1e-9)) if len(opts) == 2 else np.inf
+    margin = (max(opts[1][0].cost, 1e-9) / max(opts[0][0].cost, 1e-9)) if len(opts) == 2 else np.inf
     best, rv = opts[0]
     by_continuity = False
     if head_prior is not None and len(opts) == 2 and margin < MEASURE.continuity_margin:
