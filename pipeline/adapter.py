@@ -113,10 +113,40 @@ def vision_camera(cfg: RunConfig, name: str):
 
     cam = cfg.camera(name)
     body = run_body(cfg)
-    return CameraModel(name=cam.name, mm_per_px=cam.mm_per_px, origin_px=cam.origin_px,
+    scale, origin, fix = cam.mm_per_px, cam.origin_px, None
+    if cam.calibration is not None:
+        view = rectified(cam.calibration)
+        scale, origin, fix = view.mm_per_px, view.origin_px, view
+    return CameraModel(name=cam.name, mm_per_px=scale, origin_px=origin,
                        water_line_y_mm=cam.water_line_y_mm, fps=cam.fps, t0_s=cam.t0_s,
                        sample_every=cam.sample_every, travel=cam.travel, shape=body.shape,
-                       cg_from_tail_m=cfg.vehicle.cg_from_tail_m, length_m=cfg.vehicle.length_m)
+                       cg_from_tail_m=cfg.vehicle.cg_from_tail_m, length_m=cfg.vehicle.length_m,
+                       rectify=fix)
+
+
+_VIEWS: dict = {}
+
+
+def rectified(calibration: Path):
+    """The rectified view of a calibration file (built once per file and content)."""
+    from pipeline.vision.calibrate import load_calibration, rectified_view
+
+    path = Path(calibration)
+    try:
+        key = (str(path.resolve()), path.stat().st_mtime_ns, path.stat().st_size)
+    except OSError:
+        key = None
+    if key not in _VIEWS:
+        cal, _ = load_calibration(path)
+        _VIEWS.clear()
+        _VIEWS[key] = rectified_view(cal)
+    return _VIEWS[key]
+
+
+def camera_scale_mm_per_px(cfg: RunConfig, name: str) -> float:
+    """The scale of a camera's measured view [mm/px] (the rectified one when calibrated)."""
+    cam = cfg.camera(name)
+    return cam.mm_per_px if cam.calibration is None else rectified(cam.calibration).mm_per_px
 
 
 def entry_state(es: dict, where: str) -> EntryState:

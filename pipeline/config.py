@@ -44,11 +44,12 @@ class Camera:
     video: Path
     fps: float
     sample_every: int
-    mm_per_px: float
-    origin_px: tuple[float, float]
+    mm_per_px: float | None          # None with a calibration (the rectified view's)
+    origin_px: tuple[float, float] | None
     travel: int
     water_line_y_mm: float
     t0_s: float
+    calibration: Path | None = None  # a `waterentry calibrate` file, instead of the two above
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,7 @@ _KNOWN = {
     "run": {"name", "description", "synthetic"},
     "vehicle": {"length_m", "mass_kg", "cg_from_tail_m", "pitch_inertia_kgm2", "shape_csv"},
     "water": {"density_kgm3", "g_ms2"},
-    "camera": {"video", "fps", "sample_every", "mm_per_px", "origin_px", "travel",
+    "camera": {"video", "fps", "sample_every", "mm_per_px", "origin_px", "calibration", "travel",
                "water_line_y_mm", "t0_s"},
     "accelerometer": {"mcap", "topic", "sensor_from_tail_m", "cfc", "entry_log_time_ns",
                       "time_base"},
@@ -199,10 +200,15 @@ def _camera(r: _Reader, name: str, sec: dict) -> Camera:
     every = sec.get("sample_every", 1)
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         r.fail(where, f"sample_every must be an integer >= 1, got {every!r}")
+    calibration = r.file(sec, where, "calibration", required=False)
+    if calibration is not None and ("mm_per_px" in sec or "origin_px" in sec):
+        r.fail(where, "a camera has either calibration or mm_per_px with origin_px, never both")
     origin = sec.get("origin_px")
-    if (not isinstance(origin, list) or len(origin) != 2
+    if calibration is None and (
+            not isinstance(origin, list) or len(origin) != 2
             or not all(isinstance(o, (int, float)) and not isinstance(o, bool) for o in origin)):
-        r.fail(where, f"origin_px must be [u0, v0] in pixels, got {origin!r}")
+        r.fail(where, f"origin_px must be [u0, v0] in pixels, got {origin!r} (or give a "
+                      f"calibration file)")
     travel = sec.get("travel", 1)
     if travel not in (1, -1) or isinstance(travel, bool):
         r.fail(where, f"travel must be +1 or -1, got {travel!r}")
@@ -211,11 +217,13 @@ def _camera(r: _Reader, name: str, sec: dict) -> Camera:
         video=r.file(sec, where, "video"),
         fps=fps,
         sample_every=int(every),
-        mm_per_px=r.number(sec, where, "mm_per_px", positive=True),
-        origin_px=(float(origin[0]), float(origin[1])),
+        mm_per_px=(None if calibration is not None
+                   else r.number(sec, where, "mm_per_px", positive=True)),
+        origin_px=None if calibration is not None else (float(origin[0]), float(origin[1])),
         travel=int(travel),
         water_line_y_mm=r.number(sec, where, "water_line_y_mm"),
         t0_s=r.number(sec, where, "t0_s"),
+        calibration=calibration,
     )
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import compare as K
+from pipeline import adapter
 from pipeline.config import RunConfig
 from pipeline.ioutil import read_json
 from pipeline.stages import catalog as C
@@ -21,7 +22,7 @@ def _rms(v) -> float:
     return float(np.sqrt(np.mean(v ** 2)))
 
 
-def track_vs_truth(track_csv: Path, truth_csv: Path, cam) -> dict | None:
+def track_vs_truth(track_csv: Path, truth_csv: Path, mm_per_px: float) -> dict | None:
     """Head, tail and slope errors of a track on the frames with the whole body in view,
     and the CG error of the partly visible rows placed from one end."""
     tr = C.read_track_csv(track_csv, "track")
@@ -33,7 +34,7 @@ def track_vs_truth(track_csv: Path, truth_csv: Path, cam) -> dict | None:
         return None
     out = {"frames_full_view": int(len(full)), "ok_fraction_full_view": len(meas) / len(full)}
     if not meas.empty:
-        px = cam.mm_per_px
+        px = mm_per_px
         eh = np.hypot(meas["head_x_mm"] - meas["head_x_mm_true"],
                       meas["head_y_mm"] - meas["head_y_mm_true"]) / px
         et = np.hypot(meas["tail_x_mm"] - meas["tail_x_mm_true"],
@@ -80,7 +81,7 @@ def truth_check(cfg: RunConfig, paths: C.Paths, es: dict) -> dict | None:
         track_csv = paths.p(C.track(cam))
         if key in files and cam in cfg.cameras and track_csv.is_file():
             r = track_vs_truth(track_csv, C.require_file(files[key], f"[truth] {cam}"),
-                               cfg.camera(cam))
+                               adapter.camera_scale_mm_per_px(cfg, cam))
             if r is not None:
                 out[f"track_{cam}"] = r
     if "truth.accel" in files and cfg.accelerometer is not None:

@@ -289,10 +289,13 @@ class RectifiedView:
     origin_px: tuple[float, float]
     map_u: np.ndarray = field(repr=False)
     map_v: np.ndarray = field(repr=False)
+    image_size: tuple[int, int] = (0, 0)   # (width, height) of the camera's frames
 
     def rectify(self, frame: np.ndarray) -> np.ndarray:
         return cv2.remap(frame, self.map_u, self.map_v, cv2.INTER_LINEAR,
                          borderMode=cv2.BORDER_REPLICATE)
+
+    __call__ = rectify
 
 
 def _largest_rectangle(mask: np.ndarray) -> tuple[int, int, int, int]:
@@ -353,7 +356,7 @@ def rectified_view(cal: Calibration, mm_per_px: float | None = None,
     img = cal.plane_to_image(plane)
     return RectifiedView(rw, rh, s, (float(u0), float(v0)),
                          img[:, 0].reshape(rh, rw).astype(np.float32),
-                         img[:, 1].reshape(rh, rw).astype(np.float32))
+                         img[:, 1].reshape(rh, rw).astype(np.float32), (int(w), int(h)))
 
 
 # --------------------------------------------------------------------------- files

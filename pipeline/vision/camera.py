@@ -7,7 +7,8 @@ no configuration of its own.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -52,6 +53,11 @@ class CameraModel:
     under_water : bool, optional
         Whether the camera looks from below the surface; default from the
         name (:func:`looks_from_below`).
+    rectify : callable, optional
+        A calibrated camera's frame -> its orthographic view of the trajectory
+        plane (:class:`pipeline.vision.calibrate.RectifiedView`); the scale and
+        the origin are then the rectified view's, and every decoded frame goes
+        through it before it is measured.
     """
 
     name: str
@@ -66,6 +72,7 @@ class CameraModel:
     cg_from_tail_m: float
     length_m: float | None = None
     under_water: bool | None = None
+    rectify: Callable | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         if self.length_m is None:

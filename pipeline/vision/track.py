@@ -170,6 +170,10 @@ def _track_video(video_path: Path, camera: CameraModel, every: int, overlay, qui
     if msg:
         notes.append(msg)
         warnings.warn(msg, stacklevel=2)
+    size = getattr(camera.rectify, "image_size", None)
+    if size and (info.width, info.height) != tuple(size):
+        raise InputError(f"{video_path}: frames are {info.width} x {info.height} px, the "
+                         f"camera's calibration is for {size[0]} x {size[1]} px")
     n_hdr = info.n_frames
     n_est, single = _plan(info, every)
     bar_total = n_hdr * (1 if single else 2) + (n_est or 0)
@@ -185,12 +189,17 @@ def _track_video(video_path: Path, camera: CameraModel, every: int, overlay, qui
             notes.append(m)
             warnings.warn(m, stacklevel=2)
         t_decoded = time.perf_counter()
-        bg = median_background(dec.pool, BACKGROUND_POOL)
-        dec.pool = []
+        fix = camera.rectify   # a calibrated camera: measured in its rectified view
+        pool = dec.pool if fix is None else [fix(f) for f in dec.pool]
+        bg = median_background(pool, BACKGROUND_POOL)
+        dec.pool = pool = []
         t_bg = time.perf_counter()
         over = OverlaySink(overlay, camera.cg_fraction) if overlay is not None else None
         pandas_ready.join()
-        df = track_frames(dec.frames(video_path), bg, camera, medium=medium, sink=over,
+        frames = dec.frames(video_path)
+        if fix is not None:
+            frames = ((k, fix(img)) for k, img in frames)
+        df = track_frames(frames, bg, camera, medium=medium, sink=over,
                           progress=bar, parallel=dec.single_pass)
         t_end = time.perf_counter()
     # a body counts as found where something body-like was measured, even
