@@ -1,13 +1,15 @@
 """Stages frame_onshore, frame_underwater: one sampled frame with the detection drawn.
 
 The frame is the middle one of the rows measured with the whole body in view
-(``ok = 1``), or the middle row when none is.
+(``ok = 1``), or the middle row when none is. A calibrated camera's frame is
+drawn in its rectified view, beside the raw frame.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from pipeline import adapter
 from pipeline.config import RunConfig
 from pipeline.errors import InputError
 from pipeline.ioutil import write_bytes
@@ -15,6 +17,23 @@ from pipeline.stages import catalog as C
 from pipeline.stages.runner import Stage
 from pipeline.vision.overlay import draw_track_row
 from pipeline.vision.video import FrameReader
+
+
+def side_by_side(left, right, gap: int = 8):
+    """Two colour images on one canvas, the same height, a white gap between them."""
+    import cv2
+    import numpy as np
+
+    h = max(left.shape[0], right.shape[0])
+
+    def fit(im):
+        f = h / im.shape[0]
+        return cv2.resize(im, (max(1, round(im.shape[1] * f)), h), interpolation=cv2.INTER_AREA)
+    a, b = fit(left), fit(right)
+    out = np.full((h, a.shape[1] + gap + b.shape[1], 3), 255, np.uint8)
+    out[:, :a.shape[1]] = a
+    out[:, a.shape[1] + gap:] = b
+    return out
 
 
 def overlay_png(cfg: RunConfig, name: str, track_csv: Path) -> bytes:
@@ -35,7 +54,12 @@ def overlay_png(cfg: RunConfig, name: str, track_csv: Path) -> bytes:
         break
     if img is None:
         raise InputError(f"{cam.video}: frame {k} does not decode")
+    raw = img
+    if cam.calibration is not None:  # the rows are in the rectified view's pixels
+        img = adapter.rectified(cam.calibration).rectify(img)
     drawn = draw_track_row(img, row, cfg.vehicle.cg_from_tail_m / cfg.vehicle.length_m)
+    if cam.calibration is not None:  # the raw frame beside the rectified one
+        drawn = side_by_side(raw, drawn)
     ok, buf = cv2.imencode(".png", drawn)
     if not ok:
         raise InputError(f"{track_csv}: cannot encode the overlay frame")

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.config import RunConfig
+from pipeline.vision.calibrate import load_calibration
 from pipeline.errors import InputError
 from pipeline.ioutil import read_json
 from pipeline.stages import catalog as C
@@ -119,6 +120,14 @@ def context(cfg: RunConfig, paths: C.Paths) -> dict:
         p = paths.p(C.frame(name))
         if name in cfg.cameras and p.is_file():
             frames[name] = _read_png_rgb(p)
+    calibrations = []
+    for name in C.CAMERAS:
+        if name in cfg.cameras and cfg.camera(name).calibration is not None:
+            path = cfg.camera(name).calibration
+            _, doc = load_calibration(path)
+            calibrations.append([name, C.rel_to_run(cfg, path), f"{doc['reprojection_rms_px']:.3f}",
+                                 str(doc["n_views"]), f"{100 * doc['coverage']:.0f} %"
+                                 + (" (forced)" if doc.get("warnings") else "")])
     ref_peak = None
     if cfg.reference.peak_radial_g is not None:
         ref_peak = {"value_g": cfg.reference.peak_radial_g, "time_s": cfg.reference.peak_time_s}
@@ -132,7 +141,7 @@ def context(cfg: RunConfig, paths: C.Paths) -> dict:
         "track_underwater": track_uw,
         "onshore_cg": onshore, "onshore_samples": samples, "regression": fit,
         "accel": accel, "accel_note": accel_note, "accel_cfc": accel_cfc, "ref_peak": ref_peak,
-        "frames": frames,
+        "frames": frames, "calibrations": calibrations,
         "assumptions": ASSUMPTIONS,
     }
 
