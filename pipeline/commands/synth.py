@@ -49,6 +49,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="render only the two videos into an existing run folder "
                              "written by this command, leaving its log, truth and "
                              "run.toml as they are (the shipped run's videos)")
+    parser.add_argument("--camera-model", action="append", default=[], metavar="CAM[:K=V,...]",
+                        help="film camera CAM (onshore or underwater) through a real lens: a "
+                             "distorted, tilted pinhole (keys hfov, k1, k2, p1, p2 and yaw, "
+                             "tilt, roll in degrees; defaults 65, -0.25, 0.08, 0, 0, 12, 5, "
+                             "2), and write its calibration board images (calibration/CAM/) "
+                             "for `waterentry calibrate`")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -89,6 +95,22 @@ def run(args) -> int:
                            underwater_s=uw_s)
     except ValueError as exc:
         raise InputError(f"--scenario {args.scenario}: {exc}") from None
+    if args.camera_model:
+        import dataclasses
+
+        from pipeline.synth.rig import parse_rig, rig_for
+
+        rigs = {}
+        for spec in args.camera_model:
+            try:
+                cam, params = parse_rig(spec)
+            except ValueError as exc:
+                raise InputError(f"--camera-model {spec}: {exc}") from None
+            if cam not in sc.cameras:
+                raise InputError(f"--camera-model {spec}: no camera '{cam}' (onshore, underwater)")
+            rigs[cam] = rig_for(sc.camera(cam), params)
+        sc = dataclasses.replace(sc, rigs=rigs, options={**sc.options,
+                                                          "camera_model": list(args.camera_model)})
     if args.videos_only:
         for line in write_videos(args.out_dir, sc, quiet=args.quiet):
             print(f"waterentry synth: warning: {line}", file=sys.stderr)
@@ -114,6 +136,8 @@ def _run_corpus(args) -> int:
 
     if args.scenario is not None:
         raise InputError("--scenario cannot be combined with --look random")
+    if args.camera_model:
+        raise InputError("--camera-model cannot be combined with --look random")
     for opt in ("scale", "onshore_s", "underwater_s"):
         if getattr(args, opt) is not None:
             raise InputError(f"--{opt.replace('_', '-')} cannot be combined with --look random")

@@ -309,3 +309,60 @@ def write_board_set(folder, cam: RigCamera, cols: int, rows: int, square_mm: flo
     cv2.imwrite(str(plane), render_board(cam, plane_board_pose(cam, plane_origin_mm, ps),
                                          cols, rows, ps, rng, noise_grey))
     return {"views": views, "plane": plane}
+
+
+# --------------------------------------------------------------------------- scenario rigs
+
+RIG_KEYS = {"hfov": 65.0, "k1": -0.25, "k2": 0.08, "p1": 0.0, "p2": 0.0, "yaw": 12.0,
+            "tilt": 5.0, "roll": 2.0}
+
+
+def parse_rig(text: str) -> tuple[str, dict]:
+    """``CAMERA[:key=value,...]`` (keys of :data:`RIG_KEYS`; the others keep their
+    default) -> (camera name, parameters). ValueError on a bad spec."""
+    name, _, rest = text.partition(":")
+    params = dict(RIG_KEYS)
+    for item in filter(None, (p.strip() for p in rest.split(","))):
+        k, _, v = item.partition("=")
+        if k not in RIG_KEYS:
+            raise ValueError(f"unknown camera-model key {k!r}; known: {', '.join(RIG_KEYS)}")
+        try:
+            params[k] = float(v)
+        except ValueError:
+            raise ValueError(f"camera-model key {k}: not a number ({v!r})") from None
+    if not 10.0 <= params["hfov"] <= 120.0:
+        raise ValueError(f"camera-model hfov must be within 10-120 deg, got {params['hfov']:g}")
+    return name.strip(), params
+
+
+def rig_for(cam, params: dict) -> RigCamera:
+    """A rig camera of the same image size as the orthographic scenario camera
+    ``cam``, aimed at the world point at its frame centre and placed so that its
+    horizontal field there is the camera's frame width."""
+    cx, cy = (cam.width - 1) / 2.0, (cam.height - 1) / 2.0
+    target = ((cx - cam.origin_px[0]) * cam.mm_per_px, (cam.origin_px[1] - cy) * cam.mm_per_px)
+    width_mm = cam.width * cam.mm_per_px
+    distance = 0.5 * width_mm / math.tan(math.radians(params["hfov"]) / 2.0)
+    return look_at_plane(cam.width, cam.height, params["hfov"], target, distance,
+                         params["yaw"], params["tilt"], params["roll"],
+                         (params["k1"], params["k2"], params["p1"], params["p2"], 0.0))
+
+
+def cover_camera(cam, rig: RigCamera):
+    """The orthographic scenario camera whose frames, warped through ``rig``, are
+    the rig's footage: the same world frame, covering all the rig sees, finer."""
+    import dataclasses
+
+    view = ortho_cover(rig)
+    s, s2 = cam.mm_per_px, view.mm_per_px
+    u0, v0 = cam.origin_px
+    u2, v2 = view.origin_px
+    return dataclasses.replace(cam, width=view.width, height=view.height, mm_per_px=s2,
+                               origin_px=(u2, v2), u_x0=u2 + (cam.u_x0 - u0) * s / s2,
+                               v_y0=v2 - (v0 - cam.v_y0) * s / s2), view
+
+
+def board_square_mm(rig: RigCamera, px: float = 32.0) -> float:
+    """A plane-board square of about ``px`` pixels at the frame centre [mm], rounded to 10 mm."""
+    s = float(rig.local_scale_mm_per_px([[(rig.width - 1) / 2, (rig.height - 1) / 2]])[0])
+    return max(10.0, round(px * s / 10.0) * 10.0)

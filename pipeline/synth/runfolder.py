@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import dataclasses
 import json
 import math
 import multiprocessing
@@ -106,9 +107,11 @@ def run_toml(sc: Scenario, peaks: dict, accel_format: str) -> str:
     out += _section("water", dict(density_kgm3=sc.density_kgm3, g_ms2=sc.g_ms2))
     for cname in ("onshore", "underwater"):
         c = cams[cname]
+        view = (dict(calibration=f"calibration/{cname}.json") if cname in sc.rigs else
+                dict(mm_per_px=float(c.mm_per_px),
+                     origin_px=[float(c.origin_px[0]), float(c.origin_px[1])]))
         out += _section(f"camera.{cname}", dict(
-            video=f"{cname}.mp4", fps=c.fps, sample_every=c.sample_every,
-            mm_per_px=float(c.mm_per_px), origin_px=[float(c.origin_px[0]), float(c.origin_px[1])],
+            video=f"{cname}.mp4", fps=c.fps, sample_every=c.sample_every, **view,
             travel=int(c.travel), water_line_y_mm=round(float(c.water_line_y_mm), 6),
             t0_s=float(c.t0_s)))
     out += _section("accelerometer", dict(mcap="accel.mcap", topic="/accel",
@@ -168,6 +171,15 @@ def write_video(sc: Scenario, cam_name: str, path: Path, progress=None) -> None:
     from pipeline.ioutil import atomic_path
 
     cam = sc.camera(cam_name)
+    rig = sc.rigs.get(cam_name)
+    frame = lambda i: render_frame(sc, cam_name, i)  # noqa: E731
+    if rig is not None:  # drawn on a finer orthographic view, then seen through the lens
+        from pipeline.synth.rig import cover_camera, through_rig, warp_maps
+
+        cover, view = cover_camera(cam, rig)
+        sc_cover = dataclasses.replace(sc, cameras={**sc.cameras, cam_name: cover})
+        maps = warp_maps(rig, view)
+        frame = lambda i: through_rig(render_frame(sc_cover, cam_name, i), maps)  # noqa: E731
     with atomic_path(path) as tmp:
         vw = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), cam.fps,
                              (cam.width, cam.height), True)
@@ -175,7 +187,7 @@ def write_video(sc: Scenario, cam_name: str, path: Path, progress=None) -> None:
             raise InputError(f"{path}: cannot open a video writer (mp4v)")
         try:
             for i in range(cam.n_frames):
-                vw.write(render_frame(sc, cam_name, i))
+                vw.write(frame(i))
                 if progress is not None:
                     progress.update()
         finally:
@@ -255,6 +267,31 @@ def write_videos(run_dir, sc: Scenario, quiet: bool = True) -> list[str]:
     return notes
 
 
+RIG_BOARD = (9, 6, 40.0)   # inner corners and square [mm] of the hand-held board
+
+
+def _write_rig(folder: Path, cname: str, rig, seed: int) -> None:
+    """The calibration images of a rig camera and its true parameters:
+    calibration/<camera>/views/*.png, plane.png, truth/rig_<camera>.json."""
+    from pipeline.synth.rig import board_square_mm, write_board_set
+
+    cols, rows, square = RIG_BOARD
+    plane_sq = board_square_mm(rig)
+    centre = rig.plane_points([[(rig.width - 1) / 2, (rig.height - 1) / 2]])[0]
+    origin = (round(float(centre[0]) - 4 * plane_sq, -1), round(float(centre[1]) - 2.5 * plane_sq, -1))
+    write_board_set(folder / "calibration" / cname, rig, cols, rows, square, 15, seed,
+                    plane_square_mm=plane_sq, plane_origin_mm=origin)
+    write_json(folder / "truth" / f"rig_{cname}.json", {
+        "camera_matrix": rig.k.tolist(), "dist_coeffs": [float(v) for v in rig.dist],
+        "r_world_to_camera": rig.r_wc.tolist(), "t_world_to_camera_mm": rig.t_wc.tolist(),
+        "image_size": [rig.width, rig.height],
+        "calibrate": (f"waterentry calibrate calibration/{cname}/views/*.png --run run.toml "
+                      f"--camera {cname} --board {cols}x{rows} --square-mm {square:g} --plane "
+                      f"calibration/{cname}/plane.png --plane-square-mm {plane_sq:g} "
+                      f"--plane-origin-mm {origin[0]:g},{origin[1]:g}"),
+        "plane_square_mm": plane_sq, "plane_origin_mm": list(origin)})
+
+
 def write_run(out_dir, sc: Scenario, accel_format: str = "json", quiet: bool = True) -> dict:
     """Write the complete run folder of scenario ``sc`` into ``out_dir``.
 
@@ -265,6 +302,8 @@ def write_run(out_dir, sc: Scenario, accel_format: str = "json", quiet: bool = T
 
     def fill(tmp_root: Path) -> None:
         _write_videos(sc, tmp_root, quiet)
+        for cname, rig in sorted(sc.rigs.items()):
+            _write_rig(tmp_root, cname, rig, sc.seed)
         sig = write_accel(sc, tmp_root / "accel.mcap", accel_format)
         peaks = true_peaks(sc, sig)
         for cname in ("onshore", "underwater"):

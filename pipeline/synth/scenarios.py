@@ -97,6 +97,7 @@ class Scenario:
     ringing: list[tuple[float, float, float]]  # (frequency Hz, amplitude g, decay s)
     fit_info: dict = field(default_factory=dict)
     options: dict = field(default_factory=dict)  # make_scenario's arguments
+    rigs: dict = field(default_factory=dict)     # camera -> synth.rig.RigCamera (a real lens)
 
     @property
     def length_m(self) -> float:
