@@ -16,6 +16,9 @@ from pipeline.constants import G_MS2, WATER_DENSITY_KGM3
 from pipeline.model.coefficients import CoefficientTable
 from pipeline.model.geometry import Shape, uniform_mass_properties
 from pipeline.model.hydro import AXIAL_CD0, ETA_CDC
+from pipeline.model.impact import PILEUP_CONE
+
+ENTRY_MODELS = ("geometric", "wagner")
 
 
 @dataclass(frozen=True)
@@ -157,6 +160,14 @@ class HydroModel:
         definition of the parametric studies) or "alpha" (|alpha| reaches
         ``overturn_alpha_deg``: the body moves broadside or tail first).
     added_mass : False switches every added-mass term off (tests).
+    entry_model : "geometric" (default: the wetted length of the nose is its
+        geometric intersection with the undisturbed surface) or "wagner" (the
+        nose wets ``pileup`` times faster, Wagner's pile-up;
+        :mod:`pipeline.model.impact`).
+    pileup : pile-up factor of the "wagner" entry model (default 4/pi, the
+        cone; 1 is von Karman, pi/2 the 2-D wedge).
+    base_term : True keeps the slender-body base term of the truncated stern
+        after full immersion (:func:`pipeline.model.impact.base_loads`).
     """
 
     wetted: str = "geometric"
@@ -168,8 +179,15 @@ class HydroModel:
     overturn_slope_deg: tuple = (0.0, 90.0)
     overturn_alpha_deg: float = 90.0
     added_mass: bool = True
+    entry_model: str = "geometric"
+    pileup: float = PILEUP_CONE
+    base_term: bool = False
 
     def __post_init__(self):
+        if self.entry_model not in ENTRY_MODELS:
+            raise ValueError(f"entry_model must be 'geometric' or 'wagner', got {self.entry_model!r}")
+        if not (math.isfinite(self.pileup) and 1.0 <= self.pileup <= 2.0):
+            raise ValueError(f"pileup must be a factor in [1, 2], got {self.pileup!r}")
         if self.wetted not in ("geometric", "axial"):
             raise ValueError(f"wetted must be 'geometric' or 'axial', got {self.wetted!r}")
         if self.viscous not in ("strip", "table", "none"):

@@ -61,6 +61,7 @@ from pipeline.model.geometry import Shape
 from pipeline.model.hydro import (added_mass_rates, added_masses_about_cg,
                                   gravity_buoyancy_loads, strip_viscous_loads)
 from pipeline.model.immersion import Q_R1_0, Q_R2_0, Q_R2_1, Q_R2_2, ImmersionTables
+from pipeline.model.impact import base_loads, nose_length, pileup_wetted_length
 
 __all__ = ["G0", "Body", "EntryState", "HydroModel", "Params", "make_params", "derivative",
            "wetted_interval", "kirchhoff_accelerations", "specific_force_g",
@@ -94,6 +95,8 @@ class Params:
         # per-case constants of the right-hand side, computed once
         self.kpi = self.rho * math.pi                 # sectional added mass / R^2
         self.mg = self.m * self.g
+        self.r2_base = self.tables.section_r2_scalar(0.0)       # R_b^2 of the stern [m^2]
+        self.l_nose = nose_length(self.tables.shape) if self.hydro.entry_model == "wagner" else 0.0
 
 
 _TABLE_CACHE: dict[int, ImmersionTables] = {}
@@ -152,6 +155,12 @@ def wetted_interval(state, p: Params, xp=NP, sin_th=None, cos_th=None, dy=None):
     rate = xp.where(xp.inside(xc, 0.0, L), (dy - (xc - p.x_cg) * c * om) / s, 0.0)
     xc = xp.clip(xc, 0.0, L)
     down = s > 0                                   # sin theta = 0 counts as nose down
+    if p.hydro.entry_model == "wagner":            # pile-up on the nose (nose-down entry)
+        lw, dlw = pileup_wetted_length(L - xc, -rate, p.hydro.pileup, p.l_nose, xp)
+        xc_w = xp.clip(L - lw, 0.0, L)
+        rate_w = xp.where(xp.inside(L - lw, 0.0, L), -dlw, 0.0)
+        xc = xp.where(down, xc_w, xc)
+        rate = xp.where(down, rate_w, rate)
     # (choose: with every case nose down, b = L and db/dt = 0 stay numbers)
     return xp.choose(down, (xc, L, rate, 0.0), (0.0, xc, 0.0, rate))
 
@@ -213,6 +222,11 @@ def derivative(t, state, p: Params, xp=NP):
         fx = fx + vx
         fy = fy + vy
         mth = mth + vm
+    if hv.base_term and hv.added_mass:                 # full immersion: the stern's base term
+        by, bm = base_loads(p.r2_base, u, w, om, xcg, p.kpi)
+        full = (a <= 0.0) & (b >= p.length_m) if xp.batch else (a <= 0.0 and b >= p.length_m)
+        fy = fy + xp.where(full, by, 0.0)
+        mth = mth + xp.where(full, bm, 0.0)
     if not hv.added_mass:
         l22 = l26 = l66 = dl22 = dl26 = dl66 = 0.0 * l22
     du, dw, dom = kirchhoff_accelerations(p.m, p.j, (l22, l26, l66), (dl22, dl26, dl66),
