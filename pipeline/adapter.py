@@ -141,14 +141,18 @@ def entry_state(es: dict, where: str) -> EntryState:
 
 
 def hydro_model(wetted: str, viscous: str = "strip",
-                table: CoefficientTable | None = None) -> HydroModel:
-    """The hydrodynamic choices: wetted-length model, viscous loads and their table."""
-    return HydroModel(wetted=wetted, viscous=viscous, table=table)
+                table: CoefficientTable | None = None, entry_model: str = "geometric",
+                base_term: bool = False) -> HydroModel:
+    """The hydrodynamic choices: wetted-length model, viscous loads and their
+    table, the entry model of the nose and the base term after full immersion."""
+    return HydroModel(wetted=wetted, viscous=viscous, table=table, entry_model=entry_model,
+                      base_term=base_term)
 
 
 def run_hydro(cfg: RunConfig) -> HydroModel:
-    """The run's HydroModel ([simulation] wetted, strip viscous loads)."""
-    return hydro_model(cfg.simulation.wetted)
+    """The run's HydroModel ([simulation] wetted, entry_model, base_term; strip viscous loads)."""
+    s = cfg.simulation
+    return hydro_model(s.wetted, entry_model=s.entry_model, base_term=s.base_term)
 
 
 def sensor_station(cfg: RunConfig) -> float | None:

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import ConfigError
+from pipeline.model.bodies import ENTRY_MODELS
 
 from pipeline.constants import G0  # standard gravity [m/s^2]: loads in g (re-exported)
 
@@ -75,6 +76,8 @@ class Simulation:
     dt_s: float = 1e-4
     t_end_s: float = 0.15
     wetted: str = "geometric"
+    entry_model: str = "geometric"
+    base_term: bool = False
 
 
 @dataclass(frozen=True)
@@ -118,7 +121,7 @@ _KNOWN = {
     "accelerometer": {"mcap", "topic", "sensor_from_tail_m", "cfc", "entry_log_time_ns",
                       "time_base"},
     "reference": {"table", "peak_radial_g", "peak_time_s", "entry_state", "source"},
-    "simulation": {"dt_s", "t_end_s", "wetted"},
+    "simulation": {"dt_s", "t_end_s", "wetted", "entry_model", "base_term"},
     "tolerances": None,  # free-form: name -> number
     "truth": None,  # synthetic runs: where the ground truth lives
 }
@@ -297,10 +300,18 @@ def _simulation(r: _Reader, doc: dict) -> Simulation:
     wetted = r.string(s, "simulation", "wetted", "geometric")
     if wetted not in ("geometric", "axial"):
         r.fail("simulation", f"wetted must be 'geometric' or 'axial', got {wetted!r}")
+    entry_model = r.string(s, "simulation", "entry_model", "geometric")
+    if entry_model not in ENTRY_MODELS:
+        r.fail("simulation", f"entry_model must be 'geometric' or 'wagner', got {entry_model!r}")
+    base_term = s.get("base_term", False)
+    if not isinstance(base_term, bool):
+        r.fail("simulation", f"base_term must be true or false, got {base_term!r}")
     return Simulation(
         dt_s=r.number(s, "simulation", "dt_s", 1e-4, positive=True),
         t_end_s=r.number(s, "simulation", "t_end_s", 0.15, positive=True),
         wetted=wetted,
+        entry_model=entry_model,
+        base_term=base_term,
     )
 
 

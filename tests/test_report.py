@@ -201,3 +201,12 @@ def test_failed_write_leaves_previous_report(written, tmp_path):
 def test_fmt():
     assert writer.fmt(None) == "-" and writer.fmt(float("nan")) == "-"
     assert writer.fmt(3.14159, 2) == "3.14" and writer.fmt(7) == "7"
+
+
+def test_assumptions_name_the_model_used():
+    from pipeline.report.writer import model_used
+    assert model_used("") == ("Model used for this run: geometric wetted length, geometric entry "
+                              "model, base term off.")
+    text = '[simulation]\nwetted = "axial"\nentry_model = "wagner"\nbase_term = true\n'
+    assert model_used(text) == ("Model used for this run: axial wetted length, wagner entry "
+                                "model, base term on.")

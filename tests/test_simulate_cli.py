@@ -156,3 +156,35 @@ def test_shape_csv_is_used(tmp_path, capsys):
     assert _run(["--run", str(RUN), *base, "--out", str(tmp_path / "p.csv")], capsys)[0] == 0
     a, b = pd.read_csv(tmp_path / "s.csv"), pd.read_csv(tmp_path / "p.csv")
     assert np.allclose(a["theta_deg"], b["theta_deg"], atol=2e-3)
+
+
+def test_entry_model_and_base_term_reach_the_model(tmp_path, state_json, capsys):
+    # the Wagner nose wets faster than the geometric crossing; the base term acts
+    # only after full immersion (0.0896 s on this entry state)
+    base = ["--run", str(RUN), "--state", str(state_json), "--dt", "2e-4"]
+    outs = {}
+    for name, extra in (("g", []), ("w", ["--entry-model", "wagner"]), ("b", ["--base-term"])):
+        rc, so, _ = _run(base + ["--t-end", "0.12", *extra, "--out", str(tmp_path / f"{name}.csv")],
+                         capsys)
+        assert rc == 0
+        outs[name] = pd.read_csv(tmp_path / f"{name}.csv")
+    assert "wagner entry model" in so or "base term" in so
+    g, w, b = outs["g"], outs["w"], outs["b"]
+    early = g["t_s"] < 0.01
+    assert np.all(w["immersed_m"][early][1:] > g["immersed_m"][early][1:])
+    before = g["immersed_m"] < 2.0
+    np.testing.assert_array_equal(b["radial_g"][before], g["radial_g"][before])
+    assert np.max(np.abs(b["theta_deg"] - g["theta_deg"])) > 0.01
+
+
+def test_bad_entry_model_in_run_toml_is_one_line(tmp_path, state_json, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(RUN, run, ignore=shutil.ignore_patterns("*.mp4"))
+    toml = run / "run.toml"
+    toml.write_text(toml.read_text().replace('wetted = "geometric"',
+                                             'wetted = "geometric"\nentry_model = "slam"'))
+    rc, so, err = _run(["--run", str(run), "--state", str(state_json), "--t-end", "0.01",
+                        "--out", str(tmp_path / "x.csv")], capsys)
+    assert rc == 2 and "entry_model" in err and "run.toml" in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.csv").exists()

@@ -2,8 +2,8 @@
 
 waterentry simulate --run RUN.toml (--state entry_state.json |
     --speed V --slope DEG --alpha DEG --omega DEG_S) [--t-end 0.15] [--dt 1e-4]
-    [--wetted geometric|axial] [--viscous strip|table|none] [--coefficients CSV]
-    --out sim.csv
+    [--wetted geometric|axial] [--entry-model geometric|wagner] [--base-term]
+    [--viscous strip|table|none] [--coefficients CSV] --out sim.csv
 
 The body, the water and the accelerometer station come from the run's
 run.toml; the entry state from entry_state.json (keys vx_ms, vy_ms downward
@@ -50,6 +50,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--wetted", choices=("geometric", "axial"), default=None,
                    help="wetted length: geometric (axis crossing the surface) or axial "
                         "(the paper's dx_a = u dt); default: the run's [simulation] wetted")
+    p.add_argument("--entry-model", choices=("geometric", "wagner"), default=None,
+                   help="entry model of the nose: geometric (the axis crossing the surface) "
+                        "or wagner (Wagner pile-up, docs/model.md); default: the run's "
+                        "[simulation] entry_model")
+    p.add_argument("--base-term", action="store_true", default=None,
+                   help="keep the slender-body base term of the stern after full immersion "
+                        "(default: the run's [simulation] base_term)")
     p.add_argument("--viscous", choices=("strip", "table", "none"), default=None,
                    help="viscous loads: strip (default), table (Eqs. 15-18) or none")
     p.add_argument("--coefficients", metavar="CSV",
@@ -57,14 +64,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="sim.csv", help="output CSV")
 
 
-def hydro_from_options(wetted: str, viscous: str | None, coefficients: str | None):
+def hydro_from_options(wetted: str, viscous: str | None, coefficients: str | None,
+                       entry_model: str = "geometric", base_term: bool = False):
     table = None
     if coefficients is not None:
         if viscous not in (None, "table"):
             raise InputError(f"--coefficients needs --viscous table, got --viscous {viscous}")
         table = adapter.read_coefficient_csv(Path(coefficients))
         viscous = "table"
-    return adapter.hydro_model(wetted, viscous or "strip", table)
+    return adapter.hydro_model(wetted, viscous or "strip", table, entry_model, base_term)
 
 
 def entry_from_options(args) -> EntryState:
@@ -100,7 +108,9 @@ def run(args) -> int:
     if dt > t_end:
         raise InputError(f"--dt ({dt:g} s) must not exceed --t-end ({t_end:g} s)")
     wetted = args.wetted or cfg.simulation.wetted
-    hydro = hydro_from_options(wetted, args.viscous, args.coefficients)
+    entry_model = args.entry_model or cfg.simulation.entry_model
+    base_term = cfg.simulation.base_term if args.base_term is None else args.base_term
+    hydro = hydro_from_options(wetted, args.viscous, args.coefficients, entry_model, base_term)
     res = simulate_entry(cfg, entry, dt_s=dt, t_end_s=t_end, hydro=hydro)
     write_csv(args.out, sim_frame(res))
     ev = res.events
@@ -108,6 +118,7 @@ def run(args) -> int:
     def fmt(v):
         return "none" if math.isnan(v) else f"{v:.4f} s"
     print(f"simulated {t_end:g} s at dt {dt:g} s ({wetted} wetted length, "
+          f"{entry_model} entry model{', base term' if base_term else ''}, "
           f"{hydro.viscous} viscous loads): contact {fmt(ev['t_contact_s'])}, "
           f"full immersion {fmt(ev['t_full_s'])}, overturn {fmt(ev['t_overturn_s'])}; "
           f"wrote {args.out}")

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import os
+import tomllib
 
 from pipeline.ioutil import write_text
 from pipeline.report import document as D
@@ -57,9 +58,15 @@ ASSUMPTIONS = [
     "twice.",
     "Wetted length: where the body axis crosses the undisturbed flat free surface (geometric), "
     "or the paper's dx_a = u dt when [simulation] wetted = \"axial\".",
-    "Not modelled: free-surface deformation, splash, the cavity and its closure, slamming, "
-    "structural flexibility (the paper lists the same limits). Most of the remaining slope "
-    "error is expected in the first milliseconds after entry.",
+    "Entry model: [simulation] entry_model = \"geometric\" (default) wets the nose where its "
+    "axis crosses the undisturbed surface; \"wagner\" wets it up to 4/pi times faster (Wagner's "
+    "pile-up of a cone), the gain falling to 1 at the shoulder. [simulation] base_term = true "
+    "keeps the slender-body base term of the truncated stern after full immersion "
+    "(docs/model.md).",
+    "Not modelled: free-surface deformation other than the pile-up of the Wagner entry model, "
+    "splash, the cavity and its closure, structural flexibility (the paper lists the same "
+    "limits). Most of the remaining slope error is built before the first Table 1 sample "
+    "(0.02 s).",
     "Integration: classic RK4 at the run's fixed step; the numerical uncertainty is estimated "
     "from a second run at twice the step.",
     "Loads are the specific force at the accelerometer station in body axes, in g "
@@ -274,6 +281,18 @@ def verdict_text(comp: dict) -> tuple[str, str]:
     return f"FAIL: {n_fail} of {len(checks)} tolerance checks outside the run's [tolerances]", "fail"
 
 
+def model_used(config_text: str) -> str:
+    """The assumption line naming the model a run used, from its run.toml text
+    (already validated by the stages; the defaults of [simulation] otherwise)."""
+    try:
+        sim = tomllib.loads(config_text).get("simulation") or {}
+    except tomllib.TOMLDecodeError:
+        sim = {}
+    return (f"Model used for this run: {sim.get('wetted', 'geometric')} wetted length, "
+            f"{sim.get('entry_model', 'geometric')} entry model, base term "
+            f"{'on' if sim.get('base_term', False) else 'off'}.")
+
+
 def render_html(ctx: dict, figs: dict) -> str:
     """The report page (``templates/run_report.html``)."""
     run = ctx["run"]
@@ -290,7 +309,8 @@ def render_html(ctx: dict, figs: dict) -> str:
         comparison_header=header, comparison_rows=rows, peak_rows=peak_rows(comp),
         check_rows=check_rows(comp),
         not_evaluated=(comp.get("verdict") or {}).get("not_evaluated") or [],
-        mc=comp.get("mc") or {}, vv20_rows=vv20_rows(comp), assumptions=ctx["assumptions"],
+        mc=comp.get("mc") or {}, vv20_rows=vv20_rows(comp),
+        assumptions=[model_used(prov.get("config_text", "")), *ctx["assumptions"]],
         provenance=prov,
         provenance_rows=[[i["file"], (i["sha256"], "mono"), str(i["bytes"])]
                          for i in prov["inputs"]],
