@@ -170,3 +170,22 @@ def test_impulse_is_conserved_across_the_impact(entry_model):
     body_p = BODY.mass_kg * np.hypot(res["u_ms"], res["w_ms"])
     assert (body_p[0] - body_p.min()) / p0 > 1e-2
     assert drift < 1e-6
+
+
+@pytest.mark.parametrize("hydro", [HydroModel(base_term=True), HydroModel(entry_model="wagner"),
+                                   HydroModel(entry_model="wagner", base_term=True)],
+                         ids=["base", "wagner", "wagner+base"])
+def test_sweep_results_of_the_paper_hold_with_the_new_terms(hydro):
+    # Figs. 16-19: an initial angle of attack of either sign rotates the body the
+    # same way (alpha0 > 0 nose down, < 0 nose up), more for a larger |alpha0|;
+    # +20 deg overturns nose down within 0.2 s
+    final, rate = {}, {}
+    for a in (-20.0, -10.0, -5.0, 5.0, 10.0, 20.0):
+        r = simulate(BODY, EntryState.from_degrees(20.0, 60.0, a, 0.0), 0.2, 2e-4, hydro)
+        final[a], rate[a] = r["theta_deg"][-1], r["omega_degs"][-1]
+        if a == 20.0:
+            assert r.events["overturn_dir"] > 0
+    assert all(final[a] > 60.0 and rate[a] > 0 for a in (5.0, 10.0, 20.0))
+    assert all(final[a] < 60.0 and rate[a] < 0 for a in (-5.0, -10.0, -20.0))
+    order = [final[a] for a in sorted(final)]
+    assert order == sorted(order)
