@@ -189,3 +189,17 @@ def test_sweep_results_of_the_paper_hold_with_the_new_terms(hydro):
     assert all(final[a] < 60.0 and rate[a] < 0 for a in (-5.0, -10.0, -20.0))
     order = [final[a] for a in sorted(final)]
     assert order == sorted(order)
+
+
+@pytest.mark.parametrize("state, printed_deg", [((20.0, 60.0, -10.0, 0.0), 1.8),
+                                                ((25.0, 45.0, 5.0, 20.0), 2.4)])
+def test_base_term_moves_the_slope_as_the_independent_implementation(state, printed_deg):
+    # issue 17: an independent implementation of the same equations differs by up
+    # to 1.8 deg and 2.4 deg of slope within 0.15 s when it keeps the base term
+    # (printed to one decimal); measured 1.790 and 2.355 deg
+    e = EntryState.from_degrees(*state)
+    a = simulate(BODY, e, 0.15, 1e-4, HydroModel())
+    b = simulate(BODY, e, 0.15, 1e-4, HydroModel(base_term=True))
+    n = min(a["t_s"].size, b["t_s"].size)
+    assert np.max(np.abs(a["theta_deg"][:n] - b["theta_deg"][:n])) == pytest.approx(
+        printed_deg, abs=0.05)
