@@ -203,3 +203,15 @@ def test_base_term_moves_the_slope_as_the_independent_implementation(state, prin
     n = min(a["t_s"].size, b["t_s"].size)
     assert np.max(np.abs(a["theta_deg"][:n] - b["theta_deg"][:n])) == pytest.approx(
         printed_deg, abs=0.05)
+
+
+def test_batch_gives_the_single_runs_bit_for_bit_with_the_new_terms():
+    from pipeline.model import simulate_batch
+    hydro = HydroModel(entry_model="wagner", base_term=True)
+    entries = [EntryState.from_degrees(*s) for s in STATES]
+    b = simulate_batch(BODY, entries, 0.12, 2e-4, hydro, SENSOR)
+    for i, e in enumerate(entries):
+        s = simulate(BODY, e, 0.12, 2e-4, hydro, SENSOR)
+        for c in ("theta_deg", "immersed_m", "radial_g"):
+            n = s[c].size
+            assert np.array_equal(s[c], b[c][i][:n]), c
