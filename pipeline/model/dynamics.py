@@ -42,7 +42,11 @@ the body axes (errata 4-5):
 
 where B = g l22 (rho pi int R^2 over the wetted part) acts at the wetted
 centroid (so its moment about the CG is g l26 cos theta, nose up when the nose
-is wet), plus the viscous loads.
+is wet), plus the viscous loads, and with ``HydroModel.base_term`` the
+slender-body base term of the stern after full immersion
+(:func:`pipeline.model.impact.base_loads`). ``HydroModel.entry_model =
+"wagner"`` lengthens the wetted part of the nose by Wagner's pile-up
+(:func:`pipeline.model.impact.pileup_wetted_length`).
 """
 
 from __future__ import annotations

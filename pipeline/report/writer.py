@@ -63,10 +63,10 @@ ASSUMPTIONS = [
     "pile-up of a cone), the gain falling to 1 at the shoulder. [simulation] base_term = true "
     "keeps the slender-body base term of the truncated stern after full immersion "
     "(docs/model.md).",
-    "Not modelled: free-surface deformation other than the pile-up of the Wagner entry model, "
-    "splash, the cavity and its closure, structural flexibility (the paper lists the same "
-    "limits). Most of the remaining slope error is built before the first Table 1 sample "
-    "(0.02 s).",
+    "Not modelled: free-surface deformation, splash and slamming (but for the pile-up of the "
+    "Wagner entry model), the cavity and its closure, structural flexibility (the paper lists "
+    "the same limits). Most of the remaining slope error is built before the first Table 1 "
+    "sample (0.02 s).",
     "Integration: classic RK4 at the run's fixed step; the numerical uncertainty is estimated "
     "from a second run at twice the step.",
     "Loads are the specific force at the accelerometer station in body axes, in g "
