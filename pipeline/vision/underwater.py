@@ -96,6 +96,58 @@ def preprocess(gray: np.ndarray, usable_rows: tuple[float, float]) -> np.ndarray
     return med
 
 
+def _coherence(gx: np.ndarray, gy: np.ndarray, sigma: float) -> np.ndarray:
+    """Structure-tensor coherence of the gradient ``(gx, gy)`` over a Gaussian window ``sigma``.
+
+    The tensor is averaged on a grid of half the resolution (2 x 2 blocks,
+    window ``sigma / 2`` there) and brought back by bilinear interpolation:
+    a window of several pixels does not need every pixel, and the full-size
+    blur was most of the time of a search.
+    """
+    import cv2
+
+    h, w = gx.shape
+    half = ((w + 1) // 2, (h + 1) // 2)
+    j = [cv2.GaussianBlur(cv2.resize(a * b, half, interpolation=cv2.INTER_AREA), (0, 0), sigma / 2)
+         for a, b in ((gx, gx), (gy, gy), (gx, gy))]
+    coh = np.sqrt((j[0] - j[1]) ** 2 + 4 * j[2] ** 2) / (j[0] + j[1] + 1e-6)
+    return cv2.resize(coh, (w, h), interpolation=cv2.INTER_LINEAR)
+
+
+def _segment_pairs(p0: np.ndarray, p1: np.ndarray, e: np.ndarray, R: float, L: float) -> list:
+    """Axis estimates ``(center, direction, score)`` of segment pairs parallel and ``2 R`` apart.
+
+    Segments ``p0 -> p1`` (unit directions ``e``) within 4 deg of each other,
+    ``1.6 R`` to ``2.3 R`` apart across their mean direction and overlapping
+    by ``0.1 L`` along it; all pairs at once, in the order ``(i, j), i < j``.
+    """
+    i, j = np.triu_indices(len(p0), 1)
+    dot = np.einsum("ij,ij->i", e[i], e[j])
+    keep = np.abs(dot) >= np.cos(np.radians(4.0))
+    i, j, dot = i[keep], j[keep], dot[keep]
+    ej = np.where((dot > 0)[:, None], e[j], -e[j])
+    ea = e[i] + ej
+    ea /= np.hypot(ea[:, 0], ea[:, 1])[:, None]
+    n = np.stack([-ea[:, 1], ea[:, 0]], axis=1)
+
+    def along(p, k):
+        return np.einsum("ij,ij->i", p[k], ea)
+
+    # separation across and overlap along the mean direction
+    ti = np.einsum("ij,ij->i", 0.5 * (p0[i] + p1[i]), n)
+    tj = np.einsum("ij,ij->i", 0.5 * (p0[j] + p1[j]), n)
+    sep = np.abs(ti - tj)
+    a0, a1 = along(p0, i), along(p1, i)
+    b0, b1 = along(p0, j), along(p1, j)
+    lo = np.maximum(np.minimum(a0, a1), np.minimum(b0, b1))
+    hi = np.minimum(np.maximum(a0, a1), np.maximum(b0, b1))
+    ov = hi - lo
+    good = (1.6 * R < sep) & (sep < 2.3 * R) & (ov >= 0.1 * L)
+    c = 0.5 * (lo + hi)[:, None] * ea + 0.5 * (ti + tj)[:, None] * n
+    score = ov * (1.0 - np.abs(sep - 2 * R) / (2 * R))
+    return [(c[k], ea[k], float(score[k])) for k in np.flatnonzero(good)]
+
+
 def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int = 4):
     """Axis estimates ``(center, direction, score)`` from pairs of parallel edges 2R apart."""
     import cv2
@@ -105,10 +157,7 @@ def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int = 4):
     g = cv2.GaussianBlur(img, (0, 0), 1.2)
     gx = cv2.Sobel(g, cv2.CV_32F, 1, 0)
     gy = cv2.Sobel(g, cv2.CV_32F, 0, 1)
-    jxx = cv2.GaussianBlur(gx * gx, (0, 0), 4.0)
-    jyy = cv2.GaussianBlur(gy * gy, (0, 0), 4.0)
-    jxy = cv2.GaussianBlur(gx * gy, (0, 0), 4.0)
-    coh = np.sqrt((jxx - jyy) ** 2 + 4 * jxy ** 2) / (jxx + jyy + 1e-6)
+    coh = _coherence(gx, gy, 4.0)
     mag = np.hypot(gx, gy)
     er = cv2.erode(ok.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
     if not er.any():
@@ -131,32 +180,7 @@ def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int = 4):
     d = p1 - p0
     ln = np.hypot(d[:, 0], d[:, 1])
     e = d / ln[:, None]
-    out = []
-    for i in range(len(segs)):
-        for j in range(i + 1, len(segs)):
-            cosang = abs(float(e[i] @ e[j]))
-            if cosang < np.cos(np.radians(4.0)):
-                continue
-            ei = e[i]
-            ej = e[j] if e[i] @ e[j] > 0 else -e[j]
-            ea = ei + ej
-            ea /= np.hypot(*ea)
-            n = np.array([-ea[1], ea[0]])
-            # separation across and overlap along the mean direction
-            ti = (0.5 * (p0[i] + p1[i])) @ n
-            tj = (0.5 * (p0[j] + p1[j])) @ n
-            sep = abs(ti - tj)
-            if not 1.6 * R < sep < 2.3 * R:
-                continue
-            si = sorted([p0[i] @ ea, p1[i] @ ea])
-            sj = sorted([p0[j] @ ea, p1[j] @ ea])
-            ov = min(si[1], sj[1]) - max(si[0], sj[0])
-            if ov < 0.1 * L:
-                continue
-            s_mid = 0.5 * (max(si[0], sj[0]) + min(si[1], sj[1]))
-            c = s_mid * ea + 0.5 * (ti + tj) * n
-            score = ov * (1.0 - abs(sep - 2 * R) / (2 * R))
-            out.append((c, ea, float(score)))
+    out = _segment_pairs(p0, p1, e, R, L)
     # one edge may be invisible (the body's dark side against dark water, its
     # lit side against the bright cloud): a long single edge gives two axis
     # candidates, R to either side, scored below any pair
@@ -282,14 +306,19 @@ def _template_search(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
                      colv: np.ndarray, reverse: bool, window: tuple[float, float] | None):
     """Score of the known edge template for every integer tail station (one orientation).
 
-    Returns (stations s_tail, score per station, number of usable template columns).
+    The score of station ``j0`` is the sum over template points ``u`` of the
+    ridge strength at ``t = +-r(u)``, column ``j0 + u`` (``j0 - u`` with
+    ``reverse``): per strip row a correlation of that row with the template
+    points falling on it, all stations at once by FFT. Returns (stations
+    s_tail, score per station).
     """
+    from scipy import fft
     from scipy.ndimage import maximum_filter1d
 
     L = body.length_px
     nrow, ns = Gr.shape
     Gd = maximum_filter1d(Gr, 3, axis=0)   # tolerate an axis a pixel off
-    Gd = Gd * colv[None, :]
+    Gd *= colv[None, :]
     u = np.arange(0, int(np.ceil(L)) + 1)
     r = 0.5 * body.width(u.astype(float))
     use = r > 1.5
@@ -299,21 +328,21 @@ def _template_search(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
     wu = np.where(r < 0.97 * body.r_max_px, 1.0, CYLINDER_WEIGHT)
     i_hi = np.clip(np.rint(r - tg0 - 0.5).astype(int), 0, nrow - 1)
     i_lo = np.clip(np.rint(-r - tg0 - 0.5).astype(int), 0, nrow - 1)
-    # station j0 (column index of the tail); column of template point u: j0 + u (or j0 - u)
+    K = np.zeros((nrow, int(u[-1]) + 1 if u.size else 1))
+    np.add.at(K, (i_hi, u), wu)
+    np.add.at(K, (i_lo, u), wu)
+    rows = np.flatnonzero(K.any(axis=1))
+    n = fft.next_fast_len(ns + K.shape[1], real=True)
+    FG = fft.rfft(Gd[rows], n, axis=1)
+    FK = fft.rfft(K[rows], n, axis=1)
+    # station j0: sum_u K[u] Gd[j0 + u] (correlation), or Gd[j0 - u] (convolution)
+    score = fft.irfft((FG * (FK if reverse else np.conj(FK))).sum(axis=0), n)[:ns]
     j_lo, j_hi = 0, ns - 1
     if window is not None:
         j_lo = max(0, int(np.floor(window[0] - s[0])))
         j_hi = min(ns - 1, int(np.ceil(window[1] - s[0])))
     j0 = np.arange(j_lo, j_hi + 1)
-    sign = -1 if reverse else 1
-    M = Gd[i_hi] + Gd[i_lo]          # (nu, ns) edge strength at +-r(u), per column
-    # all stations at once: column of template point k for station j0
-    J = j0[None, :] + sign * u[:, None]
-    inb = (J >= 0) & (J < ns)
-    Jc = np.clip(J, 0, ns - 1)
-    score = (wu[:, None] * np.take_along_axis(M, Jc, axis=1) * inb).sum(axis=0)
-    cnt = (colv[Jc] * inb).sum(axis=0)
-    return s[0] + j0, score, cnt
+    return s[0] + j0, score[j0]
 
 
 def _end_offsets(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
@@ -531,7 +560,7 @@ class UnderwaterTracker:
                 # predicted tail at s = -L/2 (head toward +s)
                 st_pred = -0.5 * L if not rv else 0.5 * L
                 win = (st_pred - 0.15 * L, st_pred + 0.15 * L)
-            st, sc, _ = _template_search(body, Gr, tg0, s, colv, rv, win)
+            st, sc = _template_search(body, Gr, tg0, s, colv, rv, win)
             if st.size == 0:
                 continue
             i = int(np.argmax(sc))
