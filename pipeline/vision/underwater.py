@@ -624,18 +624,20 @@ class UnderwaterTracker:
         head = c + (s_t + scale * L) * e
         det = Detection(orientation_margin=float(margin))
         det.visible = visible_fraction(ctx, tail, head)
-        tail_seen = self._seen(s, colv, s_t, +1.0)
-        head_seen = self._seen(s, colv, s_t + scale * L, -1.0)
+        # in view: the fitted silhouette about the end lies in the picture and
+        # under the surface; seen: its narrowing profile is on the edges too
+        tail_in = self._seen(s, colv, s_t, +1.0)
+        head_in = self._seen(s, colv, s_t + scale * L, -1.0)
         det.fit_rms = float(fit.rms / (2.0 * R))
         det.length_px = float(scale * L)
         det.support = fit.support
-        # an end counts as seen only where its narrowing profile is on the edges
-        if tail_seen and not fit.sup_tail >= MIN_END_SUPPORT:
-            tail_seen = False
-        if head_seen and not fit.sup_head >= MIN_END_SUPPORT:
-            head_seen = False
+        tail_seen = tail_in and fit.sup_tail >= MIN_END_SUPPORT
+        head_seen = head_in and fit.sup_head >= MIN_END_SUPPORT
+        # an end in view whose outline finds no edges (bubbles in front of
+        # it) is hidden, not out of view
+        hidden = (tail_in and not tail_seen) or (head_in and not head_seen)
         if not (tail_seen or head_seen):
-            det.reason = "no_end_visible"
+            det.reason = "end_hidden" if hidden else "no_end_visible"
             return det
         if fit.support < MIN_SUPPORT:
             det.reason = "no_support"
@@ -657,7 +659,7 @@ class UnderwaterTracker:
                 det.reason = ""
             return det
         det.cg_from = "nose_and_length" if head_seen else "tail_and_length"
-        det.reason = "partly_visible"
+        det.reason = "end_hidden" if det.visible >= 0.999 and hidden else "partly_visible"
         if det.fit_rms > ctx.min_fit_quality:
             det.reason = "poor_fit"
             det.cg_from = ""
@@ -716,7 +718,9 @@ class UnderwaterTracker:
             # a steepest change further from the known length behind the
             # nose than the fitted stern: an edge in the bubbles, not the face
             sf = None
+        fit.face_off = float("nan")   # stern face found: its distance from nose - L [px]
         if sf is not None and abs(sf - s_t) < FACE_REACH:
+            fit.face_off = float(sf - (s_h - L)) if head_seen else 0.0
             if head_seen:
                 scale = (s_h - sf) / L
             s_t = sf
