@@ -1,0 +1,122 @@
+"""Orientation of an under-water track by its motion (step 7): the body moves nose first."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.vision.detect import Detection
+from pipeline.vision.underwater_params import PARAMS, UnderwaterParams
+
+
+def swap(det: Detection) -> Detection:
+    """The other orientation of a detection, carrying this one as its ``alt``."""
+    alt = det.alt
+    det.alt = None
+    alt.alt = det
+    return alt
+
+
+def _seen_point(det: Detection) -> np.ndarray:
+    if det.cg_from == "nose_and_length":
+        return det.head_px
+    if det.cg_from == "tail_and_length":
+        return det.tail_px
+    return 0.5 * (det.head_px + det.tail_px)
+
+
+def _runs(dets: list) -> list:
+    """Runs of measured detections (indices) whose axis keeps its sense."""
+    runs, cur = [], []
+    prev = None
+    for i, (_, d) in enumerate(dets):
+        if d.head_px is None:
+            if cur:
+                runs.append(cur)
+            cur, prev = [], None
+            continue
+        u = d.head_px - d.tail_px
+        if prev is not None and float(u @ (prev.head_px - prev.tail_px)) < 0:
+            runs.append(cur)
+            cur = []
+        cur.append(i)
+        prev = d
+    if cur:
+        runs.append(cur)
+    return runs
+
+
+def _motion(dets: list, i: int, j: int, axis_of: int):
+    """Displacement of a common point from detection i to j along the axis (tail -> head)
+    of detection ``axis_of``; None without a common point."""
+    di, dj, d = dets[i][1], dets[j][1], dets[axis_of][1]
+    if di.head_px is None or dj.head_px is None or d.head_px is None:
+        return None   # dropped above (measured the wrong way only)
+    u = d.head_px - d.tail_px
+    u = u / np.hypot(*u)
+    if di.cg_from != dj.cg_from:
+        return None   # a different end in view: no common point
+    return float((_seen_point(dj) - _seen_point(di)) @ u)
+
+
+def _run_vote(dets: list, run: list, measured: list) -> float:
+    """Summed motion along the axis over a run (``measured``: indices measured at the start)."""
+    vote, pairs = 0.0, 0
+    for i, j in zip(run[:-1], run[1:]):
+        m = _motion(dets, i, j, i)
+        if m is not None:
+            vote, pairs = vote + m, pairs + 1
+    if pairs:
+        return vote
+    # no two frames of the run share a point (a lone frame between
+    # unmeasured ones, say): the motion of each of its frames with both ends
+    # measured from the nearest such frames before and after it (their
+    # mid-points do not depend on the orientation)
+    ends = [i for i in measured if dets[i][1].cg_from == "ends"]
+    before = [j for j in ends if j < run[0]]
+    after = [j for j in ends if j > run[-1]]
+    for i in run:
+        if dets[i][1].cg_from != "ends":
+            continue
+        for a, b in ((before[-1] if before else None, i), (i, after[0] if after else None)):
+            if a is not None and b is not None:
+                m = _motion(dets, a, b, i)
+                vote += 0.0 if m is None else m
+    return vote
+
+
+def orient_by_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
+    """Fix the orientation of whole runs of frames by the direction of motion.
+
+    A body entering the water moves nose first: between two frames its
+    measured point (the visible end, or the mid-point) moves along tail ->
+    head. ``dets`` is the list of ``(frame, Detection)``; a run is a sequence
+    of measured frames whose axis keeps its sense. Where the summed motion
+    along the axis of a run is negative, every detection of the run is
+    replaced by its other orientation (``Detection.alt``; a detection without
+    one is dropped, ``reason = orientation_unsure``). Where the summed motion
+    exceeds ``motion_min_px`` either way, a detection flagged only for an
+    orientation its width profile could not tell (``orientation_unsure``,
+    both ends measured) is kept as measured (``ok``). Returns the number of
+    detections swapped.
+    """
+    measured = [i for i, (_, d) in enumerate(dets) if d.head_px is not None]
+    swapped = 0
+    for run in _runs(dets):
+        vote = _run_vote(dets, run, measured)
+        if vote < 0:
+            for i in run:
+                k, d = dets[i]
+                if d.alt is not None:
+                    dets[i] = (k, swap(d))
+                    swapped += 1
+                else:
+                    # measured the wrong way round, the other way not at all
+                    dets[i] = (k, Detection(reason="orientation_unsure", visible=d.visible))
+        if abs(vote) > p.motion_min_px:
+            # the motion settles the run's orientation: a frame whose only
+            # flaw was an orientation its profile could not tell is measured
+            for i in run:
+                d = dets[i][1]
+                if d.reason == "orientation_unsure" and d.cg_from == "ends":
+                    d.ok, d.reason = True, ""
+    return swapped
