@@ -106,15 +106,21 @@ class FrameMeasurer:
                 margin = 1.0 / max(margin, 1e-9)
         # both orientations are measured: the motion along the track decides
         # in the end (orient_by_motion), the profile and continuity here
-        outs = []
+        outs, short = [], 0
         for r_ in (rv, not rv):
             e_r = -e if r_ else e
             st_r = -res[r_][0] if r_ else res[r_][0]
+            tail = c + st_r * e_r
+            if visible_fraction(self.ctx, tail, tail + L * e_r) < p.min_axis_fraction - p.view_slack:
+                # far too little of the body in view to be measured: pass 2
+                # (most of the time of a frame) moves the ends by pixels only
+                short += 1
+                continue
             o = self.fitter.refine(gray, med, c, e_r, st_r)
             if o is not None:
                 outs.append(o)
         if not outs:
-            return Detection(reason="not_found")
+            return Detection(reason="too_little_visible" if short == 2 else "not_found")
         return self._pick(outs, margin, head_prior)
 
     def _pick(self, outs: list, margin: float, head_prior) -> Detection:

@@ -97,6 +97,8 @@ class UnderwaterParams:
     min_end_support: float = 0.5        # the same for the columns of one shaped end
     min_end_cols: int = 4               # columns of a shaped end needed to judge it
     min_axis_fraction: float = 0.3      # visible share of the length needed for an axis
+    view_slack: float = 0.1             # placed by the template with less than that minus this
+    #                                     in view, an orientation is not refined
     whole: float = 0.999                # visible share: the whole body
     amp_range: tuple = (0.6, 1.6)       # sane amplitude of the width fit
     # 7-8. tracking in time
