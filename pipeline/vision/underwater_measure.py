@@ -198,7 +198,10 @@ class FrameMeasurer:
         p = self.p
         if det.fit_rms > self.ctx.min_fit_quality or not p.amp_range[0] < fit.amp < p.amp_range[1]:
             return "poor_fit"
-        if abs(scale - 1.0) > p.length_tol:
+        if abs(scale - 1.0) * self.ctx.body.length_px > min(p.length_tol * self.ctx.body.length_px,
+                                                            p.ok_length_px):
+            # the ends disagree with the known length by more than an end
+            # may be off in an ok row: one of them is, and which is not known
             return "length_mismatch"
         if margin < p.unsure_margin and head_prior is None and det.alt is None:
             return "orientation_unsure"

@@ -33,6 +33,7 @@ class UnderwaterParams:
     hough_gap_px: float = 5.0           # longest gap in a segment: the larger of this and a share of L
     hough_gap_L: float = 0.02
     max_segments: int = 80
+    search_relax: float = 0.5           # votes and length of a second pass where the first pairs none
     pair_parallel_deg: float = 4.0      # two edges of one body are this parallel
     pair_sep_r: tuple = (1.6, 2.3)      # and this far apart (the diameter is 2)
     pair_overlap_L: float = 0.1         # overlapping along the axis by at least this
@@ -101,6 +102,7 @@ class UnderwaterParams:
     #                                     in view, an orientation is not refined
     whole: float = 0.999                # visible share: the whole body
     amp_range: tuple = (0.6, 1.6)       # sane amplitude of the width fit
+    ok_length_px: float = 3.0           # an ok row's length within this of the known (and length_tol)
     # 7-8. tracking in time
     plausible_L: float = 0.06           # both ends within this share of L of the prediction
     extrapolate_max: float = 6.0        # sampling gaps (of the last one) a prediction reaches

@@ -69,13 +69,13 @@ def _coherent_edges(med: np.ndarray, p: UnderwaterParams) -> np.ndarray | None:
 
 
 def _segment_pairs(p0: np.ndarray, p1: np.ndarray, e: np.ndarray, R: float, L: float,
-                   p: UnderwaterParams = PARAMS) -> list:
+                   p: UnderwaterParams = PARAMS, relax: float = 1.0) -> list:
     """Axis estimates ``(center, direction, score)`` of segment pairs parallel and ``2 R`` apart.
 
     Segments ``p0 -> p1`` (unit directions ``e``) within ``pair_parallel_deg``
     of each other, ``pair_sep_r`` radii apart across their mean direction and
-    overlapping by ``pair_overlap_L`` along it; all pairs at once, in the
-    order ``(i, j), i < j``.
+    overlapping by ``relax * pair_overlap_L`` along it; all pairs at once, in
+    the order ``(i, j), i < j``.
     """
     i, j = np.triu_indices(len(p0), 1)
     dot = np.einsum("ij,ij->i", e[i], e[j])
@@ -98,7 +98,7 @@ def _segment_pairs(p0: np.ndarray, p1: np.ndarray, e: np.ndarray, R: float, L: f
     lo = np.maximum(np.minimum(a0, a1), np.minimum(b0, b1))
     hi = np.minimum(np.maximum(a0, a1), np.maximum(b0, b1))
     ov = hi - lo
-    good = (p.pair_sep_r[0] * R < sep) & (sep < p.pair_sep_r[1] * R) & (ov >= p.pair_overlap_L * L)
+    good = (p.pair_sep_r[0] * R < sep) & (sep < p.pair_sep_r[1] * R) & (ov >= relax * p.pair_overlap_L * L)
     c = 0.5 * (lo + hi)[:, None] * ea + 0.5 * (ti + tj)[:, None] * n
     score = ov * (1.0 - np.abs(sep - 2 * R) / (2 * R))
     return [(c[k], ea[k], float(score[k])) for k in np.flatnonzero(good)]
@@ -115,18 +115,29 @@ def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int | None = None,
         return []
     L = body.length_px
     R = body.r_max_px
-    lines = cv2.HoughLinesP(edges, 1, np.radians(p.hough_step_deg),
-                            max(p.hough_votes_px, int(p.hough_votes_L * L)),
-                            minLineLength=max(p.hough_len_px, p.hough_len_L * L),
-                            maxLineGap=max(p.hough_gap_px, p.hough_gap_L * L))
-    if lines is None:
+    # an outline broken by bubbles into short straight runs gives no segment
+    # as long as a clear one: a second pass with shorter segments
+    found = None
+    for relax in (1.0, p.search_relax):
+        lines = cv2.HoughLinesP(edges, 1, np.radians(p.hough_step_deg),
+                                max(p.hough_votes_px, int(relax * p.hough_votes_L * L)),
+                                minLineLength=max(p.hough_len_px, relax * p.hough_len_L * L),
+                                maxLineGap=max(p.hough_gap_px, p.hough_gap_L * L))
+        if lines is None or len(lines) == 0:
+            continue
+        segs = lines.reshape(-1, 4).astype(float)[:p.max_segments]
+        p0, p1 = segs[:, :2], segs[:, 2:]
+        d = p1 - p0
+        ln = np.hypot(d[:, 0], d[:, 1])
+        e = d / ln[:, None]
+        out = _segment_pairs(p0, p1, e, R, L, p, relax)
+        if found is None or out:
+            found = (p0, p1, e, ln, out)   # the first pass's single edges, unless pairs
+        if out:
+            break
+    if found is None:
         return []
-    segs = lines.reshape(-1, 4).astype(float)[:p.max_segments]
-    p0, p1 = segs[:, :2], segs[:, 2:]
-    d = p1 - p0
-    ln = np.hypot(d[:, 0], d[:, 1])
-    e = d / ln[:, None]
-    out = _segment_pairs(p0, p1, e, R, L, p)
+    p0, p1, e, ln, out = found
     # one edge may be invisible (the body's dark side against dark water, its
     # lit side against the bright cloud): a long single edge gives two axis
     # candidates, R to either side, scored below any pair
