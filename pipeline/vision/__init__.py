@@ -28,7 +28,9 @@ Library API
     ``tail_and_length`` (one end measured, the other and the CG from the
     known length along the measured axis), empty where nothing was measured.
     Under water the measurement uses the silhouette edges only
-    (:mod:`pipeline.vision.underwater`).
+    (:mod:`pipeline.vision.underwater`); there ``reason`` may also be
+    ``no_support``, ``too_little_visible`` or ``end_hidden`` (the whole body
+    in view, one end's outline hidden: numbers from the other end).
     ``df.attrs``: ``frames_decoded``, ``frames_in_header``, ``fps_file``,
     ``every``, ``medium``, ``warnings`` (fps disagreement, truncation).
 ``track_frames(frames, background, camera, vehicle, parallel=True)``
