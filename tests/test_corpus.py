@@ -179,15 +179,15 @@ def test_full_view_at_the_water_line_and_a_border():
 
 
 def test_table_body_is_written_and_read_by_the_run(tmp_path):
+    from pipeline.adapter import vision_camera
     from pipeline.config import load_run
-    from pipeline.vision.track import vehicle_shape
 
     seed = next(s for s in range(40) if make_clip(s, "normal", small=True).shape_kind != "paper")
     clip = make_clip(seed, "normal", small=True)
     write_corpus_run(tmp_path, [clip], "test")
     cfg = load_run(tmp_path)
     assert cfg.vehicle.shape_csv is not None
-    shape = vehicle_shape(cfg.vehicle)
+    shape = vision_camera(cfg, "underwater").shape
     x = np.linspace(0, clip.length_m, 97)
     assert np.allclose(shape.radius(x), clip.shape.radius(x), atol=1e-6)
     cam = cfg.camera("underwater")
