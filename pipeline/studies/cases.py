@@ -166,7 +166,8 @@ def _call_model(setup: StudySetup, a0: np.ndarray, w0: np.ndarray, t_end_s: floa
     entries = [EntryState.from_degrees(setup.speed_ms, setup.slope_deg, float(a), float(w),
                                        nose_height_m=setup.nose_height_m)
                for a, w in zip(a0, w0)]
-    hydro = adapter.hydro_model(setup.wetted)
+    hydro = adapter.hydro_model(setup.wetted, entry_model=setup.entry_model,
+                                base_term=setup.base_term)
     try:
         if len(entries) >= BATCH_MIN_CASES:
             return simulate_batch(body, entries, t_end_s=t_end_s, dt_s=setup.dt_s, hydro=hydro)

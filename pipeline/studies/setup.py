@@ -83,6 +83,8 @@ class StudySetup:
     source: str = "experiment vehicle (65.1 kg, CG 1.08 m from the tail, J 33.56 kg m^2, L 2 m)"
     body: object = None     # a pipeline.model.Body overriding vehicle/water (run shape tables)
     nose_height_m: float = 0.0   # nose tip above the free surface at t = 0 [m]; < 0: under water
+    entry_model: str = "geometric"  # the nose's wetting at impact ([simulation] entry_model)
+    base_term: bool = False         # the base term after full immersion ([simulation] base_term)
 
     def describe(self) -> dict:
         v = self.vehicle
@@ -91,7 +93,10 @@ class StudySetup:
                 "cg_from_tail_m": v.cg_from_tail_m,
                 "pitch_inertia_kgm2": v.pitch_inertia_kgm2},
                 "water": {"density_kgm3": self.water.density_kgm3, "g_ms2": self.water.g_ms2},
-                "source": self.source}
+                "source": self.source,
+                # the entry-phase options only when they differ from the paper's model
+                **({"entry_model": self.entry_model} if self.entry_model != "geometric" else {}),
+                **({"base_term": True} if self.base_term else {})}
 
 
 def paper_slope_project() -> float:
@@ -108,10 +113,13 @@ def make_setup(speed_ms: float, slope_deg: float, run: RunConfig | None = None, 
     ``wetted`` override the step [s] and the wetted-length model."""
     vehicle, water, dt, wet, source = EXPERIMENT_VEHICLE, Water(), default_dt_s, "geometric", \
         StudySetup.source
+    entry, base = "geometric", False
     if run is not None:
         vehicle, water = run.vehicle, run.water
         dt, wet = run.simulation.dt_s, run.simulation.wetted
+        entry, base = run.simulation.entry_model, run.simulation.base_term
         source = f"run {run.name}"
     return StudySetup(speed_ms=float(speed_ms), slope_deg=float(slope_deg), vehicle=vehicle,
                       water=water, dt_s=float(dt if dt_s is None else dt_s),
-                      wetted=wetted or wet, source=source, body=body)
+                      wetted=wetted or wet, source=source, body=body, entry_model=entry,
+                      base_term=base)
