@@ -212,22 +212,35 @@ def read_accel_mcap(path: str | Path, topic: str = "/accel") -> AccelLog:
     chan = channels[ids[0]]
     schema = schemas.get(chan.schema_id)
     kind = _schema_kind(path, topic, chan, schema)
-    fmap = FIELD_MAP[kind]
 
     msgs = [r for r in records if isinstance(r, Message) and r.channel_id in ids]
     if not msgs:
         raise InputError(f"{path}: topic '{topic}' holds no messages")
+    t_ns, vals = _decode_messages(path, topic, kind, schema, msgs)
+    n = len(msgs)
+    _check_samples(path, topic, t_ns, vals)
+    return AccelLog(path=path, topic=topic, encoding=kind,
+                    schema_name=schema.name if schema is not None else "",
+                    log_time_ns=t_ns, t_s=t_ns * 1e-9,
+                    ax_ms2=vals["ax_ms2"], ay_ms2=vals["ay_ms2"], az_ms2=vals["az_ms2"],
+                    message_count=n, topics=topics, metadata=metadata)
+
+
+def _decoder(path: Path, topic: str, kind: str, schema):
     if kind == "ros2":
         from mcap_ros2.decoder import DecoderFactory
         try:
-            decode = DecoderFactory().decoder_for("cdr", schema)
+            return DecoderFactory().decoder_for("cdr", schema)
         except Exception as exc:
             raise InputError(f"{path}: topic {topic}: cannot parse the {ROS2_IMU} schema "
                              f"({type(exc).__name__})") from None
-    else:
-        def decode(data: bytes):
-            return json.loads(data.decode("utf-8"))
+    return lambda data: json.loads(data.decode("utf-8"))
 
+
+def _decode_messages(path: Path, topic: str, kind: str, schema, msgs):
+    """(log_time [ns], {field: values}) of the topic's messages, one-line errors."""
+    decode = _decoder(path, topic, kind, schema)
+    fmap = FIELD_MAP[kind]
     n = len(msgs)
     unestimated = 0
     t_ns = np.empty(n, dtype=np.int64)
@@ -247,10 +260,14 @@ def read_accel_mcap(path: str | Path, topic: str = "/accel") -> AccelLog:
             detail = (str(exc).strip().splitlines() or [""])[0]
             raise InputError(f"{path}: topic {topic}: message {i} does not decode as "
                              f"{kind} ({type(exc).__name__}: {detail})") from None
-
     if unestimated:
         raise InputError(f"{path}: topic {topic}: {unestimated} of {n} Imu messages mark "
                          f"linear_acceleration as not estimated (covariance[0] = -1)")
+    return t_ns, vals
+
+
+def _check_samples(path: Path, topic: str, t_ns: np.ndarray, vals: dict) -> None:
+    """Finite values, strictly increasing log times (one-line errors)."""
     for k, v in vals.items():
         bad = ~np.isfinite(v)
         if bad.any():
@@ -266,11 +283,6 @@ def read_accel_mcap(path: str | Path, topic: str = "/accel") -> AccelLog:
         i = int(np.argmax(dt == 0)) + 1
         raise InputError(f"{path}: topic {topic}: log_time repeats at message {i} "
                          f"({t_ns[i]} ns)")
-    return AccelLog(path=path, topic=topic, encoding=kind,
-                    schema_name=schema.name if schema is not None else "",
-                    log_time_ns=t_ns, t_s=t_ns * 1e-9,
-                    ax_ms2=vals["ax_ms2"], ay_ms2=vals["ay_ms2"], az_ms2=vals["az_ms2"],
-                    message_count=n, topics=topics, metadata=metadata)
 
 
 # --------------------------------------------------------------------------- peaks
@@ -331,6 +343,40 @@ def entry_log_time_from_metadata(log: AccelLog) -> int | None:
                          f"integer ({v!r})") from None
 
 
+def _time_base(log: AccelLog, raw: dict, fs: float, entry_log_time_ns, t_in_s: float,
+               detect_onset: bool, force_onset: bool) -> tuple[int, dict]:
+    """The water entry on the log's clock [ns] and the summary's ``time_base``."""
+    if detect_onset:
+        try:
+            on = detect_impact_onset(log.t_s, raw["axial"], raw["radial"], fs)
+        except ValueError as exc:
+            raise InputError(f"{log.path}: topic {log.topic}: {exc}") from None
+        if on.ambiguous and not force_onset:
+            raise InputError(f"{log.path}: topic {log.topic}: ambiguous impact onset at "
+                             f"t = {on.t_s:.6g} s ({on.ambiguous}); give the entry log time, "
+                             f"or force the onset")
+        t0_ns = int(log.log_time_ns[on.index])
+        base = {"source": "onset", "entry_log_time_s": t0_ns * 1e-9,
+                "detail": "water entry taken as the impact onset detected in the signal"
+                          + (" (forced although ambiguous)" if on.ambiguous else ""),
+                **on.summary()}
+    else:
+        if entry_log_time_ns is None:
+            entry_log_time_ns = entry_log_time_from_metadata(log)
+            origin = "the log's waterentry metadata"
+        else:
+            origin = "given"
+        if entry_log_time_ns is None:
+            raise InputError(f"{log.path}: no water-entry time: the log has no 'waterentry' "
+                             f"metadata with entry_log_time_ns; give the entry log time or "
+                             f"ask for onset detection")
+        t0_ns = int(entry_log_time_ns) + int(round(float(t_in_s) * 1e9))
+        base = {"source": "run", "entry_log_time_s": t0_ns * 1e-9,
+                "nominal_entry_log_time_ns": int(entry_log_time_ns), "t_in_s": float(t_in_s),
+                "detail": f"nominal entry from {origin}, shifted by the measured t_in"}
+    return t0_ns, base
+
+
 def process_accel(log: AccelLog, cfc: int = DEFAULT_CFC, entry_log_time_ns: int | None = None,
                   t_in_s: float = 0.0, detect_onset: bool = False,
                   force_onset: bool = False) -> AccelResult:
@@ -368,34 +414,7 @@ def process_accel(log: AccelLog, cfc: int = DEFAULT_CFC, entry_log_time_ns: int 
         raise InputError(f"{log.path}: {exc}") from None
     raw = {name: log.channel_g(name) for name in CHANNELS}
     filt = {name: cfc_filter(v, fs, cfc) for name, v in raw.items()}
-    if detect_onset:
-        try:
-            on = detect_impact_onset(log.t_s, raw["axial"], raw["radial"], fs)
-        except ValueError as exc:
-            raise InputError(f"{log.path}: topic {log.topic}: {exc}") from None
-        if on.ambiguous and not force_onset:
-            raise InputError(f"{log.path}: topic {log.topic}: ambiguous impact onset at "
-                             f"t = {on.t_s:.6g} s ({on.ambiguous}); give the entry log time, "
-                             f"or force the onset")
-        t0_ns = int(log.log_time_ns[on.index])
-        base = {"source": "onset", "entry_log_time_s": t0_ns * 1e-9,
-                "detail": "water entry taken as the impact onset detected in the signal"
-                          + (" (forced although ambiguous)" if on.ambiguous else ""),
-                **on.summary()}
-    else:
-        if entry_log_time_ns is None:
-            entry_log_time_ns = entry_log_time_from_metadata(log)
-            origin = "the log's waterentry metadata"
-        else:
-            origin = "given"
-        if entry_log_time_ns is None:
-            raise InputError(f"{log.path}: no water-entry time: the log has no 'waterentry' "
-                             f"metadata with entry_log_time_ns; give the entry log time or "
-                             f"ask for onset detection")
-        t0_ns = int(entry_log_time_ns) + int(round(float(t_in_s) * 1e9))
-        base = {"source": "run", "entry_log_time_s": t0_ns * 1e-9,
-                "nominal_entry_log_time_ns": int(entry_log_time_ns), "t_in_s": float(t_in_s),
-                "detail": f"nominal entry from {origin}, shifted by the measured t_in"}
+    t0_ns, base = _time_base(log, raw, fs, entry_log_time_ns, t_in_s, detect_onset, force_onset)
     t = (log.log_time_ns - t0_ns) * 1e-9
     summary = {
         "cfc": int(cfc),
