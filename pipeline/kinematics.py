@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.errors import InputError
+
 
 def slope_from_vector(dx, dy, travel: int = 1, unwrap: bool = True) -> np.ndarray:
     """Slope angle [deg] of the tail->head vector (dx, dy) (Eq. 22 with atan2).
@@ -195,6 +197,78 @@ def _initial_guess(t, head, tail, f, travel, g):
     return np.array([x0, travel * vxs, y0, -mvy, th0, om, ln])
 
 
+def ballistic_jacobian(p: np.ndarray, t: np.ndarray, f: float, tr: int) -> np.ndarray:
+    """d(head x, head y, tail x, tail y)/d(parameters) of Eqs. 23-25 at times ``t``, (4n, 7)."""
+    n = t.size
+    ln = p[6]
+    th = p[4] + p[5] * t
+    c, s = np.cos(th), np.sin(th)
+    j = np.zeros((n, 4, 7))
+    for k, lever in ((0, (1.0 - f)), (1, -f)):   # head (k=0), tail (k=1)
+        ix, iy = 2 * k, 2 * k + 1
+        j[:, ix, 0] = 1.0
+        j[:, ix, 1] = tr * t
+        j[:, iy, 2] = 1.0
+        j[:, iy, 3] = -t
+        # d/dtheta of lever*l*(tr cos, -sin) = lever*l*(-tr sin, -cos)
+        j[:, ix, 4] = -lever * ln * tr * s
+        j[:, iy, 4] = -lever * ln * c
+        j[:, ix, 5] = j[:, ix, 4] * t
+        j[:, iy, 5] = j[:, iy, 4] * t
+        j[:, ix, 6] = lever * tr * c
+        j[:, iy, 6] = -lever * s
+    return j.reshape(4 * n, 7)
+
+
+def serial_inflation(rs: np.ndarray, n: int, correct: bool = True) -> tuple[float, float]:
+    """(lag-1 autocorrelation, covariance inflation) of weighted residuals (n, 4).
+
+    Serially correlated tracking errors (a slow drift from frame to frame) make
+    s^2 (J^T W J)^-1 too optimistic. The lag-1 autocorrelation is pooled over
+    the 4 coordinates; when it is significant (> 2 / sqrt(n)), the covariance
+    is scaled by the AR(1) variance inflation (1 + rho) / (1 - rho) = n / n_eff,
+    capped at n (one independent sample)."""
+    ss = float(np.sum(rs * rs))
+    rho = float(np.sum(rs[1:] * rs[:-1]) / ss) if n > 2 and ss > 0.0 else 0.0
+    inflation = 1.0
+    if correct and rho > 2.0 / math.sqrt(n):
+        inflation = min((1.0 + rho) / max(1.0 - rho, 1e-12), float(n))
+    return rho, inflation
+
+
+def _reweighted_fit(resid, jac, p, n: int, per_point_noise: bool, noise_passes: int):
+    """Levenberg-Marquardt fit of the weighted residuals; with ``per_point_noise``
+    one weight per point type (head, tail) from the groups' own residuals
+    (feasible generalised least squares, ``noise_passes`` passes). (p, r, w)."""
+    from scipy.optimize import least_squares
+
+    group = np.tile(np.array([0, 0, 1, 1]), n)
+    w = np.ones(4 * n)
+    sig = np.ones(2)
+    for _ in range(noise_passes if per_point_noise else 1):
+        sol = least_squares(lambda q: w * resid(q), p, jac=lambda q: w[:, None] * jac(q),
+                            method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        p = sol.x
+        r = resid(p)
+        jw = w[:, None] * jac(p)
+        if not np.isfinite(jw).all() or np.linalg.cond(jw.T @ jw) > 1e14:
+            raise ValueError("singular fit: the samples do not determine Eqs. 23-25 "
+                             "(all at one time?)")
+        if not per_point_noise:
+            break
+        # leverages split the 7 parameters' share of the degrees of freedom between groups
+        q_, _ = np.linalg.qr(jw)
+        lev = np.sum(q_ * q_, axis=1)
+        for k in (0, 1):
+            m = group == k
+            dof_k = max(float(m.sum() - lev[m].sum()), 1.0)
+            sig[k] = math.sqrt(float(r[m] @ r[m]) / dof_k)
+        if sig.min() <= 0:
+            break
+        w = 1.0 / sig[group]
+    return p, r, w
+
+
 def fit_ballistic(t_s, head_xy_m, tail_xy_m, cg_fraction: float, travel: int,
                   g_ms2: float, per_point_noise: bool = True,
                   noise_passes: int = 3, serial_correction: bool = True) -> BallisticFit:
@@ -224,8 +298,6 @@ def fit_ballistic(t_s, head_xy_m, tail_xy_m, cg_fraction: float, travel: int,
     ValueError
         Fewer than 3 samples, non-finite input, or a singular fit.
     """
-    from scipy.optimize import least_squares
-
     t = np.asarray(t_s, dtype=float)
     head = np.asarray(head_xy_m, dtype=float)
     tail = np.asarray(tail_xy_m, dtype=float)
@@ -245,53 +317,13 @@ def fit_ballistic(t_s, head_xy_m, tail_xy_m, cg_fraction: float, travel: int,
         return np.concatenate([h, tl], axis=1).ravel() - obs
 
     def jac(p):
-        ln = p[6]
-        th = p[4] + p[5] * t
-        c, s = np.cos(th), np.sin(th)
-        j = np.zeros((n, 4, 7))
-        for k, lever in ((0, (1.0 - f)), (1, -f)):   # head (k=0), tail (k=1)
-            ix, iy = 2 * k, 2 * k + 1
-            j[:, ix, 0] = 1.0
-            j[:, ix, 1] = tr * t
-            j[:, iy, 2] = 1.0
-            j[:, iy, 3] = -t
-            # d/dtheta of lever*l*(tr cos, -sin) = lever*l*(-tr sin, -cos)
-            j[:, ix, 4] = -lever * ln * tr * s
-            j[:, iy, 4] = -lever * ln * c
-            j[:, ix, 5] = j[:, ix, 4] * t
-            j[:, iy, 5] = j[:, iy, 4] * t
-            j[:, ix, 6] = lever * tr * c
-            j[:, iy, 6] = -lever * s
-        return j.reshape(4 * n, 7)
+        return ballistic_jacobian(p, t, f, tr)
 
     p = _initial_guess(t, head, tail, f, tr, g)
     # one weight per point type (head, tail): the nose tip and the stern face
     # are located with different precision; the weights come from the groups'
     # own residuals (feasible generalised least squares, a few passes).
-    group = np.tile(np.array([0, 0, 1, 1]), n)
-    w = np.ones(4 * n)
-    sig = np.ones(2)
-    for _ in range(noise_passes if per_point_noise else 1):
-        sol = least_squares(lambda q: w * resid(q), p, jac=lambda q: w[:, None] * jac(q),
-                            method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
-        p = sol.x
-        r = resid(p)
-        jw = w[:, None] * jac(p)
-        if not np.isfinite(jw).all() or np.linalg.cond(jw.T @ jw) > 1e14:
-            raise ValueError("singular fit: the samples do not determine Eqs. 23-25 "
-                             "(all at one time?)")
-        if not per_point_noise:
-            break
-        # leverages split the 7 parameters' share of the degrees of freedom between groups
-        q_, _ = np.linalg.qr(jw)
-        lev = np.sum(q_ * q_, axis=1)
-        for k in (0, 1):
-            m = group == k
-            dof_k = max(float(m.sum() - lev[m].sum()), 1.0)
-            sig[k] = math.sqrt(float(r[m] @ r[m]) / dof_k)
-        if sig.min() <= 0:
-            break
-        w = 1.0 / sig[group]
+    p, r, w = _reweighted_fit(resid, jac, p, n, per_point_noise, noise_passes)
     dof = 4 * n - 7
     rw = w * r
     jw = w[:, None] * jac(p)
@@ -303,13 +335,8 @@ def fit_ballistic(t_s, head_xy_m, tail_xy_m, cg_fraction: float, travel: int,
     # residuals, pooled over the 4 coordinates; when it is significant
     # (> 2 / sqrt(n)), the covariance is scaled by the AR(1) variance inflation
     # (1 + rho) / (1 - rho) = n / n_eff, capped at n (one independent sample).
-    rs = rw.reshape(n, 4)
-    ss = float(np.sum(rs * rs))
-    rho = float(np.sum(rs[1:] * rs[:-1]) / ss) if n > 2 and ss > 0.0 else 0.0
-    inflation = 1.0
-    if serial_correction and rho > 2.0 / math.sqrt(n):
-        inflation = min((1.0 + rho) / max(1.0 - rho, 1e-12), float(n))
-        cov = cov * inflation
+    rho, inflation = serial_inflation(rw.reshape(n, 4), n, serial_correction)
+    cov = cov * inflation
     rr = r.reshape(n, 4)
     return BallisticFit(params=p, cov=cov, sigma_m=float(np.sqrt(np.mean(r * r) * 4 * n / dof)),
                         dof=dof, n_samples=n, rho_lag1=rho, inflation=inflation,
@@ -418,6 +445,65 @@ def select_samples(frame, ok, sample_every: int, all_frames: bool) -> tuple[np.n
     return ok & ((frame - frame[0]) % sample_every == 0), "paper", int(sample_every)
 
 
+def _fit_until_stable(t, head, tail, use, f, travel, g_ms2, wl, water_line_y_mm,
+                      reach_intervals, reach_fraction, serial_correction, source):
+    """Fit Eqs. 23-25, drop the samples after the fitted water-line crossing, refit
+    until the set is stable; (fit, t_lo, t_hi) of the crossing's search window."""
+    for _ in range(5):
+        tu = t[use]
+        dt = float(np.median(np.diff(tu)))
+        t_lo = float(tu[0])
+        t_hi = float(tu[-1] + max(reach_intervals * dt, reach_fraction * (tu[-1] - tu[0])))
+        try:
+            fit = fit_ballistic(tu, head[use], tail[use], f, travel, g_ms2,
+                                serial_correction=serial_correction)
+        except ValueError as exc:
+            raise InputError(f"{source}: {exc}") from None
+        t_in = head_crossing_time(fit.params, wl, f, travel, g_ms2, t_lo, t_hi)
+        if t_in is None:
+            hy = ballistic_pose(fit.params, tu[-1], f, travel, g_ms2)[0][1] * 1e3
+            raise InputError(f"{source}: the fitted head does not reach the water line "
+                             f"y = {water_line_y_mm:g} mm within reach (t <= {t_hi:.4f} s; "
+                             f"last sample at t = {tu[-1]:.4f} s with the head at "
+                             f"y = {hy:.1f} mm)")
+        keep = use & (t <= t_in)
+        if np.array_equal(keep, use):
+            break
+        if keep.sum() < 3:
+            raise InputError(f"{source}: only {int(keep.sum())} samples before the fitted "
+                             f"water-line crossing at t = {t_in:.4f} s, need at least 3")
+        use = keep
+    return fit, t_lo, t_hi
+
+
+def _state_summary(fit: "BallisticFit", state, cov, sampling: str, step: int,
+                   g_ms2: float) -> dict:
+    """The entry state with its standard deviations and the fit's figures (a JSON mapping)."""
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    out: dict = {}
+    for k, v, s in zip(STATE_KEYS, state, sd):
+        out[k] = float(v)
+        out[f"{k}_std"] = float(s)
+    out.update({
+        "n_samples": int(fit.n_samples),
+        "residual_rms_mm": fit.sigma_m * 1e3,
+        "residual_rms_head_mm": fit.rms_head_m * 1e3,
+        "residual_rms_tail_mm": fit.rms_tail_m * 1e3,
+        "residual_lag1_autocorrelation": fit.rho_lag1,
+        "covariance_inflation": fit.inflation,
+        "sampling": sampling,
+        "sample_every": int(step),
+        "t_first_s": float(fit.t_s[0]),
+        "t_last_s": float(fit.t_s[-1]),
+        "length_fit_mm": float(fit.params[6] * 1e3),
+        "g_ms2": float(g_ms2),
+        "cov": {"keys": list(STATE_KEYS), "matrix": cov.tolist()},
+        "param_cov": {"keys": list(PARAM_NAMES), "values": fit.params.tolist(),
+                      "matrix": fit.cov.tolist()},
+    })
+    return out
+
+
 def entry_state_from_track(t_s, frame, head_xy_mm, tail_xy_mm, ok, *, water_line_y_mm: float,
                            travel: int, sample_every: int, length_m: float,
                            cg_from_tail_m: float, g_ms2: float, all_frames: bool = False,
@@ -456,8 +542,6 @@ def entry_state_from_track(t_s, frame, head_xy_mm, tail_xy_mm, ok, *, water_line
         NaN in an ok row, too few samples, no sample above the water line, or
         no crossing of the water line within reach.
     """
-    from pipeline.errors import InputError
-
     t = np.asarray(t_s, dtype=float)
     fr = np.asarray(frame)
     head = np.asarray(head_xy_mm, dtype=float) * 1e-3
@@ -488,58 +572,16 @@ def entry_state_from_track(t_s, frame, head_xy_mm, tail_xy_mm, ok, *, water_line
                          f"trajectory before the crossing")
     use = air.copy()
     if use.sum() < 3:
-        hint = " (try --all-frames)" if sampling == "paper" and n_ok >= 3 else ""
+        hint = (" (every ok frame would give more samples)" if sampling == "paper" and n_ok >= 3
+                else "")
         raise InputError(f"{source}: {int(use.sum())} usable samples ({how}, head above the "
                          f"water line), need at least 3 for the 2 parameters per equation of "
                          f"Eqs. 23-25 plus a residual{hint}")
-    for _ in range(5):
-        tu = t[use]
-        dt = float(np.median(np.diff(tu)))
-        t_lo = float(tu[0])
-        t_hi = float(tu[-1] + max(reach_intervals * dt, reach_fraction * (tu[-1] - tu[0])))
-        try:
-            fit = fit_ballistic(tu, head[use], tail[use], f, travel, g_ms2,
-                                serial_correction=serial_correction)
-        except ValueError as exc:
-            raise InputError(f"{source}: {exc}") from None
-        t_in = head_crossing_time(fit.params, wl, f, travel, g_ms2, t_lo, t_hi)
-        if t_in is None:
-            hy = ballistic_pose(fit.params, tu[-1], f, travel, g_ms2)[0][1] * 1e3
-            raise InputError(f"{source}: the fitted head does not reach the water line "
-                             f"y = {water_line_y_mm:g} mm within reach (t <= {t_hi:.4f} s; "
-                             f"last sample at t = {tu[-1]:.4f} s with the head at "
-                             f"y = {hy:.1f} mm)")
-        keep = use & (t <= t_in)
-        if np.array_equal(keep, use):
-            break
-        if keep.sum() < 3:
-            raise InputError(f"{source}: only {int(keep.sum())} samples before the fitted "
-                             f"water-line crossing at t = {t_in:.4f} s, need at least 3")
-        use = keep
+    fit, t_lo, t_hi = _fit_until_stable(t, head, tail, use, f, travel, g_ms2, wl,
+                                        water_line_y_mm, reach_intervals, reach_fraction,
+                                        serial_correction, source)
     try:
         state, cov = entry_state_covariance(fit, wl, t_lo, t_hi)
     except ValueError as exc:
         raise InputError(f"{source}: {exc}") from None
-    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    out: dict = {}
-    for k, v, s in zip(STATE_KEYS, state, sd):
-        out[k] = float(v)
-        out[f"{k}_std"] = float(s)
-    out.update({
-        "n_samples": int(fit.n_samples),
-        "residual_rms_mm": fit.sigma_m * 1e3,
-        "residual_rms_head_mm": fit.rms_head_m * 1e3,
-        "residual_rms_tail_mm": fit.rms_tail_m * 1e3,
-        "residual_lag1_autocorrelation": fit.rho_lag1,
-        "covariance_inflation": fit.inflation,
-        "sampling": sampling,
-        "sample_every": int(step),
-        "t_first_s": float(fit.t_s[0]),
-        "t_last_s": float(fit.t_s[-1]),
-        "length_fit_mm": float(fit.params[6] * 1e3),
-        "g_ms2": float(g_ms2),
-        "cov": {"keys": list(STATE_KEYS), "matrix": cov.tolist()},
-        "param_cov": {"keys": list(PARAM_NAMES), "values": fit.params.tolist(),
-                      "matrix": fit.cov.tolist()},
-    })
-    return out
+    return _state_summary(fit, state, cov, sampling, step, g_ms2)

@@ -203,7 +203,7 @@ def test_covariance_blocks_are_consistent():
 def test_bad_inputs():
     tr = list(synthetic_track(1))
     # fewer samples than parameters
-    with pytest.raises(InputError, match=r"2 usable samples .* need at least 3.*--all-frames"):
+    with pytest.raises(InputError, match=r"2 usable samples .* need at least 3.*every ok frame"):
         state(synthetic_track(1, t0=-0.06))
     # all samples after the water line
     t, frame, h, tl, ok, truth = synthetic_track(1, t0=0.01, t1=0.2)
