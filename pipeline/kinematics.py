@@ -445,6 +445,25 @@ def select_samples(frame, ok, sample_every: int, all_frames: bool) -> tuple[np.n
     return ok & ((frame - frame[0]) % sample_every == 0), "paper", int(sample_every)
 
 
+def _checked_track(t, fr, head, tail, ok, source: str) -> np.ndarray:
+    """The frame column as integers, or a one-line error: no rows, NaN in an ok row
+    or the frames, frames or times not increasing."""
+    if t.size == 0:
+        raise InputError(f"{source}: the track has no rows")
+    vals = np.column_stack([t, head, tail])
+    bad = ok & ~np.isfinite(vals).all(axis=1)
+    if bad.any():
+        rows = np.nonzero(bad)[0]
+        raise InputError(f"{source}: {rows.size} ok rows hold NaN or infinite values "
+                         f"(first at frame {fr[rows[0]]})")
+    if not np.isfinite(fr.astype(float)).all():
+        raise InputError(f"{source}: NaN in the frame column")
+    fr = fr.astype(np.int64)
+    if np.any(np.diff(fr) <= 0) or np.any(np.diff(t) <= 0):
+        raise InputError(f"{source}: frames and times must increase from row to row")
+    return fr
+
+
 def _fit_until_stable(t, head, tail, use, f, travel, g_ms2, wl, water_line_y_mm,
                       reach_intervals, reach_fraction, serial_correction, source):
     """Fit Eqs. 23-25, drop the samples after the fitted water-line crossing, refit
@@ -549,19 +568,7 @@ def entry_state_from_track(t_s, frame, head_xy_mm, tail_xy_mm, ok, *, water_line
     ok = np.asarray(ok, dtype=bool)
     wl = float(water_line_y_mm) * 1e-3
     f = float(cg_from_tail_m) / float(length_m)
-    if t.size == 0:
-        raise InputError(f"{source}: the track has no rows")
-    vals = np.column_stack([t, head, tail])
-    bad = ok & ~np.isfinite(vals).all(axis=1)
-    if bad.any():
-        rows = np.nonzero(bad)[0]
-        raise InputError(f"{source}: {rows.size} ok rows hold NaN or infinite values "
-                         f"(first at frame {fr[rows[0]]})")
-    if not np.isfinite(fr.astype(float)).all():
-        raise InputError(f"{source}: NaN in the frame column")
-    fr = fr.astype(np.int64)
-    if np.any(np.diff(fr) <= 0) or np.any(np.diff(t) <= 0):
-        raise InputError(f"{source}: frames and times must increase from row to row")
+    fr = _checked_track(t, fr, head, tail, ok, source)
     sel, sampling, step = select_samples(fr, ok, int(sample_every), all_frames)
     n_ok = int(ok.sum())
     air = sel & (head[:, 1] > wl)
