@@ -175,6 +175,33 @@ def _jit(rng, v, rel):
     return float(v * (1.0 + rng.uniform(-rel, rel)))
 
 
+# The synthetic scenarios' parameters: the entry state (value, relative jitter
+# of the seed) as vx [m/s], vy [m/s], omega [deg/s], theta [deg]; the
+# decelerating path; the looks (on shore, under water); the directions of
+# travel; the body (length m, mass kg, CG m, inertia kg m^2) and the sensor
+# station [m]; the image size; the on-shore window [s]. Unnamed keys keep the
+# experiment vehicle's values.
+SYNTH_SCENARIOS = {
+    "steep": dict(entry=((11.0, 0.1), (23.5, 0.05), (-15.0, 0.2), (71.0, 0.03)),
+                  path=dict(tau_speed_s=0.15, d_gamma_deg=8.0, tau_gamma_s=0.06,
+                            d_theta_deg=6.0, tau_theta_s=0.05),
+                  looks=("sky", "pool"), travel=(-1, 1), on_window=0.26),
+    "shallow": dict(entry=((24.0, 0.05), (16.0, 0.05), (40.0, 0.2), (42.0, 0.04)),
+                    path=dict(tau_speed_s=0.10, d_gamma_deg=25.0, tau_gamma_s=0.05,
+                              d_theta_deg=32.0, tau_theta_s=0.065),
+                    looks=("overcast", "clear"), body=(1.5, 27.5, 0.81, 10.6), sensor=1.3,
+                    on_window=0.24),
+    "murky": dict(entry=((21.7, 0.05), (19.5, 0.05), (25.0, 0.2), (60.0, 0.03)),
+                  path=dict(tau_speed_s=0.13, d_gamma_deg=22.0, tau_gamma_s=0.055,
+                            d_theta_deg=28.0, tau_theta_s=0.065),
+                  looks=("overcast", "murky")),
+    "bright": dict(entry=((19.0, 0.05), (21.0, 0.05), (10.0, 0.3), (55.0, 0.04)),
+                   path=dict(tau_speed_s=0.14, d_gamma_deg=18.0, tau_gamma_s=0.06,
+                             d_theta_deg=24.0, tau_theta_s=0.06),
+                   looks=("wall", "clear"), travel=(1, 1), size=(1280, 800), on_window=0.22),
+}
+
+
 def fit_paper_table() -> TableFit:
     """Fit the under-water path of scenario ``paper`` through Table 1 afresh.
 
@@ -236,36 +263,15 @@ def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
         desc = ("Rendering of published data, not a recording: the entry state and Table 1 of "
                 "the source paper (launch angle 30 deg, 0.7 MPa), drawn as synthetic footage.")
     else:
-        if name == "steep":
-            entry = EntryState(_jit(rng, 11.0, 0.1), _jit(rng, 23.5, 0.05), _jit(rng, -15.0, 0.2),
-                               _jit(rng, 71.0, 0.03))
-            kw = dict(tau_speed_s=0.15, d_gamma_deg=8.0, tau_gamma_s=0.06, d_theta_deg=6.0,
-                      tau_theta_s=0.05)
-            on_look, uw_look, on_travel, uw_travel = "sky", "pool", -1, 1
-            on_window = 0.26
-        elif name == "shallow":
-            length, mass, cg, inertia = 1.5, 27.5, 0.81, 10.6
-            sensor = 1.3
-            entry = EntryState(_jit(rng, 24.0, 0.05), _jit(rng, 16.0, 0.05), _jit(rng, 40.0, 0.2),
-                               _jit(rng, 42.0, 0.04))
-            kw = dict(tau_speed_s=0.10, d_gamma_deg=25.0, tau_gamma_s=0.05, d_theta_deg=32.0,
-                      tau_theta_s=0.065)
-            on_look, uw_look = "overcast", "clear"
-            on_window = 0.24
-        elif name == "murky":
-            entry = EntryState(_jit(rng, 21.7, 0.05), _jit(rng, 19.5, 0.05), _jit(rng, 25.0, 0.2),
-                               _jit(rng, 60.0, 0.03))
-            kw = dict(tau_speed_s=0.13, d_gamma_deg=22.0, tau_gamma_s=0.055, d_theta_deg=28.0,
-                      tau_theta_s=0.065)
-            on_look, uw_look = "overcast", "murky"
-        else:  # bright
-            entry = EntryState(_jit(rng, 19.0, 0.05), _jit(rng, 21.0, 0.05), _jit(rng, 10.0, 0.3),
-                               _jit(rng, 55.0, 0.04))
-            kw = dict(tau_speed_s=0.14, d_gamma_deg=18.0, tau_gamma_s=0.06, d_theta_deg=24.0,
-                      tau_theta_s=0.06)
-            on_look, uw_look, on_travel, uw_travel = "wall", "clear", 1, 1
-            size_on = size_uw = (1280, 800)
-            on_window = 0.22
+        par = SYNTH_SCENARIOS[name]
+        entry = EntryState(*(_jit(rng, v, rel) for v, rel in par["entry"]))
+        kw = par["path"]
+        on_look, uw_look = par["looks"]
+        on_travel, uw_travel = par.get("travel", (on_travel, uw_travel))
+        length, mass, cg, inertia = par.get("body", (length, mass, cg, inertia))
+        sensor = par.get("sensor", sensor)
+        size_on = size_uw = par.get("size", size_on)
+        on_window = par.get("on_window", on_window)
         truth = decelerating_path(entry, length, cg, g, **kw)
         desc = f"Synthetic run, scenario {name}: {SCENARIOS[name]}. Not a recording."
     if onshore_s is not None:
