@@ -232,6 +232,32 @@ def write_paper_fit(path: Path = PAPER_PATH_JSON) -> None:
     path.write_text(json.dumps(d, indent=1) + "\n")
 
 
+def _onshore_camera(truth, size_on, scale: float, on_window: float, on_travel: int,
+                    on_look: str, seed: int, rng, fps: float, hi: float) -> "SynthCamera":
+    """The on-shore camera: the longest flight window (up to ``on_window`` s) before
+    the entry, and 20 ms after, that fits at <= ``hi`` mm/px."""
+    # on shore: flight window before entry and 20 ms after
+    w, h = (max(64, int(round(size_on[0] * scale))), max(64, int(round(size_on[1] * scale))))
+    while True:  # the longest flight window (up to on_window) that fits at <= 8 mm/px
+        t0_on = -round(on_window * fps) / fps
+        try:
+            mm_on, ux_on, vy_on = _place(truth, np.linspace(t0_on, 0.0, 64), w, h, on_travel,
+                                         24 * scale, np.random.default_rng([seed, 1]),
+                                         20 * scale, 2.0, hi)
+            break
+        except ValueError:
+            if on_window <= 0.03:
+                raise
+            on_window = round(on_window - 0.01, 3)
+    n_on = int(round(-t0_on * fps)) + 20
+    # the paper samples every 50th frame; a short window keeps at least 5 samples in the air
+    on_every = int(min(50, max(1, round(-t0_on * fps) // 5)))
+    look_on = dict(LOOKS[on_look], name=on_look)
+    origin_on = (float(round(w * rng.uniform(0.04, 0.12))), float(round(h * rng.uniform(0.86, 0.95))))
+    return SynthCamera("onshore", w, h, mm_on, on_travel, ux_on, vy_on, origin_on, fps,
+                       n_on, t0_on, on_every, 0.4e-3, False, look_on)
+
+
 def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
                   onshore_s: float | None = None, underwater_s: float | None = None) -> Scenario:
     """Build scenario ``name`` (see :data:`SCENARIOS`) for ``seed``.
@@ -280,26 +306,8 @@ def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
 
     fps = 1000.0
     hi = 8.0 / scale
-    # on shore: flight window before entry and 20 ms after
-    w, h = (max(64, int(round(size_on[0] * scale))), max(64, int(round(size_on[1] * scale))))
-    while True:  # the longest flight window (up to on_window) that fits at <= 8 mm/px
-        t0_on = -round(on_window * fps) / fps
-        try:
-            mm_on, ux_on, vy_on = _place(truth, np.linspace(t0_on, 0.0, 64), w, h, on_travel,
-                                         24 * scale, np.random.default_rng([seed, 1]),
-                                         20 * scale, 2.0, hi)
-            break
-        except ValueError:
-            if on_window <= 0.03:
-                raise
-            on_window = round(on_window - 0.01, 3)
-    n_on = int(round(-t0_on * fps)) + 20
-    # the paper samples every 50th frame; a short window keeps at least 5 samples in the air
-    on_every = int(min(50, max(1, round(-t0_on * fps) // 5)))
-    look_on = dict(LOOKS[on_look], name=on_look)
-    origin_on = (float(round(w * rng.uniform(0.04, 0.12))), float(round(h * rng.uniform(0.86, 0.95))))
-    cams = {"onshore": SynthCamera("onshore", w, h, mm_on, on_travel, ux_on, vy_on, origin_on, fps,
-                                   n_on, t0_on, on_every, 0.4e-3, False, look_on)}
+    cams = {"onshore": _onshore_camera(truth, size_on, scale, on_window, on_travel, on_look,
+                                       seed, rng, fps, hi)}
     # under water: the body from the surface down, window starts at entry
     n_uw = int(round(uw_window * fps))
     w, h = (max(64, int(round(size_uw[0] * scale))), max(64, int(round(size_uw[1] * scale))))
