@@ -303,6 +303,46 @@ def _place(clip: Clip, rng, anchor_tau: float, area, slack_frac=1.0):
     return True
 
 
+def _water_row(family: str, underwater: bool, border: str, h: int, frng) -> float:
+    """The free surface's image row: in the picture near the top (its mirror above)
+    or above it (always above it when the body comes in or goes out through the
+    top border); on shore low in the picture."""
+    if family == "surface":
+        return float(np.round(h * (frng.uniform(0.12, 0.3) if underwater
+                                      else frng.uniform(0.55, 0.85)), 2))
+    elif underwater and border == "top":
+        return float(np.round(-h * frng.uniform(0.1, 1.0), 2))
+    elif underwater:
+        return float(np.round(h * frng.uniform(0.04, 0.2), 2)) if frng.random() < 0.6 \
+            else float(np.round(-h * frng.uniform(0.1, 1.0), 2))
+    else:
+        return float(np.round(h * frng.uniform(0.8, 0.96), 2))
+
+
+def _family_attitude(family: str, frng, border: str, direction: str, travel: int,
+                     theta0: float, d_theta: float, rate: float, alpha: float):
+    """The family's initial slope, its change and the travel: (theta0, d_theta, travel)."""
+    if family == "pitchover":
+        theta0 = math.radians(frng.uniform(45, 75))
+        d_theta = math.radians(frng.uniform(100, 150)) - theta0
+    elif family == "closeup":
+        theta0 = math.radians(frng.uniform(-25, 25))
+        d_theta = math.radians(frng.uniform(-5, 5))
+    elif family == "border":
+        # the motion points across the border (inward to enter, outward to leave)
+        inward = {"top": 90.0, "bottom": -90.0, "left": 0.0, "right": 180.0}[border]
+        gam = inward if direction == "enter" else inward + 180.0
+        gam = math.radians(gam + frng.uniform(-30, 30))
+        # image direction (cos g, sin g) = (travel cos gamma, sin gamma)
+        travel = 1 if math.cos(gam) >= 0 else -1
+        gam_t = math.atan2(math.sin(gam), travel * math.cos(gam))
+        d_theta = math.radians(frng.uniform(-6, 6))
+        theta0 = gam_t + alpha - 0.5 * d_theta - 0.5 * rate
+    elif family == "surface":
+        theta0 = math.radians(frng.uniform(35, 70))
+    return theta0, d_theta, travel
+
+
 def make_clip(seed: int, family: str | None = None, camera: str = "underwater",
               small: bool = False, codec: str | None = None) -> Clip:
     """Draw clip ``seed`` (family, codec drawn from the seed unless given)."""
@@ -346,16 +386,7 @@ def make_clip(seed: int, family: str | None = None, camera: str = "underwater",
         direction = "enter" if frng.random() < 0.5 else "leave"
     # the free surface: in the picture near the top (its mirror above) or above it
     # (always above it when the body comes in or goes out through the top border)
-    if family == "surface":
-        v_water = float(np.round(h * (frng.uniform(0.12, 0.3) if underwater
-                                      else frng.uniform(0.55, 0.85)), 2))
-    elif underwater and border == "top":
-        v_water = float(np.round(-h * frng.uniform(0.1, 1.0), 2))
-    elif underwater:
-        v_water = float(np.round(h * frng.uniform(0.04, 0.2), 2)) if frng.random() < 0.6 \
-            else float(np.round(-h * frng.uniform(0.1, 1.0), 2))
-    else:
-        v_water = float(np.round(h * frng.uniform(0.8, 0.96), 2))
+    v_water = _water_row(family, underwater, border, h, frng)
     lo_v = max(v_water, 0.0) + 2.0 if underwater else 2.0
     hi_v = h - 3.0 if underwater else min(v_water, h) - 2.0
     area = (3.0, w - 4.0, lo_v, hi_v)
@@ -369,24 +400,8 @@ def make_clip(seed: int, family: str | None = None, camera: str = "underwater",
                                         math.radians(frng.uniform(-8, 25)),
                                         math.radians(frng.uniform(-6, 6)),
                                         math.radians(frng.uniform(-6, 6)))
-        if family == "pitchover":
-            theta0 = math.radians(frng.uniform(45, 75))
-            d_theta = math.radians(frng.uniform(100, 150)) - theta0
-        elif family == "closeup":
-            theta0 = math.radians(frng.uniform(-25, 25))
-            d_theta = math.radians(frng.uniform(-5, 5))
-        elif family == "border":
-            # the motion points across the border (inward to enter, outward to leave)
-            inward = {"top": 90.0, "bottom": -90.0, "left": 0.0, "right": 180.0}[border]
-            gam = inward if direction == "enter" else inward + 180.0
-            gam = math.radians(gam + frng.uniform(-30, 30))
-            # image direction (cos g, sin g) = (travel cos gamma, sin gamma)
-            travel = 1 if math.cos(gam) >= 0 else -1
-            gam_t = math.atan2(math.sin(gam), travel * math.cos(gam))
-            d_theta = math.radians(frng.uniform(-6, 6))
-            theta0 = gam_t + alpha - 0.5 * d_theta - 0.5 * rate
-        elif family == "surface":
-            theta0 = math.radians(frng.uniform(35, 70))
+        theta0, d_theta, travel = _family_attitude(family, frng, border, direction, travel,
+                                                   theta0, d_theta, rate, alpha)
         clip = Clip(seed=int(seed), family=family, camera=camera, width=w, height=h, fps=fps,
                     n_frames=n, mm_per_px=mpp, origin_px=(0.0, 0.0), travel=travel,
                     v_water=v_water, shape=shape, shape_kind=kind, cg_from_tail_m=cg,
