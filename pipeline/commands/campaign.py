@@ -21,6 +21,7 @@ from pathlib import Path
 
 from pipeline.campaign import campaign_summary, run_campaign
 from pipeline.parallel import open_client
+from pipeline.commands.tasks import add_task_options, check_workers
 from pipeline.errors import InputError
 from pipeline.ioutil import write_text
 from pipeline.stages import DEFAULT_MC, DEFAULT_SEED
@@ -31,11 +32,8 @@ EXIT_SOME_FAILED = 4
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run folders (run.toml)")
     p.add_argument("--out", required=True, type=Path, help="campaign output folder")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None,
-                       help="local worker processes (default: the usable cores)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    add_task_options(p, "local worker processes (default: the usable cores)",
+                     "an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
     p.add_argument("--root", type=Path, default=None,
                    help="folder holding data/processed/ and reports/ (default: current directory)")
     p.add_argument("--mc", type=int, default=DEFAULT_MC,
@@ -48,8 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     if args.mc < 0 or args.mc == 1:
         raise InputError(f"--mc must be 0 (off) or at least 2, got {args.mc}")
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers must be at least 1, got {args.workers}")
+    check_workers(args)
     names = {}
     for d in args.run_dirs:
         n = Path(d).resolve().name

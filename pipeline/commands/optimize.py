@@ -24,7 +24,7 @@ from pipeline import studies
 from pipeline.commands.sweep import (add_common, allow_negative_lists, check_alphas, check_out_dir,
                                      float_list, setup_from_args)
 from pipeline.errors import InputError
-from pipeline.parallel import open_client
+from pipeline.commands.tasks import add_task_options, task_client
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,13 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "0 to skip)")
     parser.add_argument("--no-brent", dest="brent", action="store_false",
                         help="skip the Brent cross-check")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None,
-                       help="processes sharing the evaluations (default: the usable cores, "
-                            "at most 2; results do not depend on it)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="share each round's evaluations as tasks of an existing Dask "
-                            "scheduler instead")
+    add_task_options(parser, "processes sharing the evaluations (default: the usable cores, "
+                             "at most 2; results do not depend on it)",
+                     "share each round's evaluations as tasks of an existing Dask scheduler "
+                     "instead")
 
 
 def run(args) -> int:
@@ -67,8 +64,7 @@ def run(args) -> int:
         raise InputError(f"--grid: needs at least 3 points (or 0 to skip), got {args.grid}")
     setup = setup_from_args(args, default_dt_s=studies.OPTIMIZE_DT_S)
     with contextlib.ExitStack() as stack:
-        client = (stack.enter_context(open_client(None, args.scheduler))
-                  if args.scheduler is not None else None)
+        client = task_client(stack, args, workers=False)
         result = studies.run_optimize(setup, alphas_deg=alphas, T_s=args.T,
                                       objective=args.objective, tol_rads=args.tol,
                                       grid=args.grid, brent=args.brent,

@@ -24,7 +24,7 @@ from pipeline import studies
 from pipeline.adapter import run_body
 from pipeline.config import load_run
 from pipeline.errors import InputError
-from pipeline.parallel import open_client
+from pipeline.commands.tasks import add_task_options, check_workers, task_client
 
 
 def float_list(text: str, option: str) -> list[float]:
@@ -114,12 +114,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="initial pitch rate of an --alpha study [deg/s] (default 0)")
     parser.add_argument("--t-end", dest="t_end", type=float, default=0.2,
                         help="simulated time after the nose touches the water [s] (default 0.2)")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None,
-                       help="split the cases into Dask tasks on this many local worker "
-                            "processes (default: all in this process; the same values)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="split the cases into tasks on an existing Dask scheduler")
+    add_task_options(parser, "split the cases into Dask tasks on this many local worker "
+                             "processes (default: all in this process; the same values)",
+                     "split the cases into tasks on an existing Dask scheduler")
 
 
 def run(args) -> int:
@@ -135,12 +132,9 @@ def run(args) -> int:
     if not (math.isfinite(args.t_end) and 0 < args.t_end <= 5.0):
         raise InputError(f"--t-end: must be in (0, 5] s, got {args.t_end}")
     setup = setup_from_args(args)
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers must be at least 1, got {args.workers}")
+    check_workers(args)
     with contextlib.ExitStack() as stack:
-        client = None
-        if args.workers is not None or args.scheduler is not None:
-            client = stack.enter_context(open_client(args.workers, args.scheduler))
+        client = task_client(stack, args)
         result = studies.run_sweep(setup, kind=kind, values=values, alpha0_deg=args.alpha0,
                                    omega0_degs=args.omega0, t_end_s=args.t_end, client=client)
     studies.write_sweep(args.out, result)

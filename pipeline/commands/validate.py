@@ -22,6 +22,7 @@ import sys
 import time
 from pathlib import Path
 
+from pipeline.commands.tasks import add_task_options, check_workers
 from pipeline.errors import InputError
 from pipeline.stages import DEFAULT_MC, DEFAULT_SEED, MissingRunFile, Options, validate
 
@@ -43,12 +44,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reports", default=None, metavar="DIR",
                    help="report folder (default ROOT/reports/<run>)")
     p.add_argument("--force", action="store_true", help="rerun every stage, ignoring the cache")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None,
-                       help="run the Monte Carlo as Dask tasks on this many local worker "
-                            "processes (the same values as in one process)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="run the Monte Carlo as Dask tasks on an existing scheduler")
+    add_task_options(p, "run the Monte Carlo as Dask tasks on this many local worker "
+                        "processes (the same values as in one process)",
+                     "run the Monte Carlo as Dask tasks on an existing scheduler")
     p.add_argument("--quiet", action="store_true", help="no progress or stage timings on stderr")
 
 
@@ -79,8 +77,7 @@ def run(args) -> int:
     mc = DEFAULT_MC if args.mc is None else args.mc
     if mc < 0 or mc == 1:
         raise InputError(f"--mc must be 0 (off) or at least 2, got {mc}")
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers must be at least 1, got {args.workers}")
+    check_workers(args)
     opts = Options(mc=mc, seed=DEFAULT_SEED if args.seed is None else args.seed,
                    force=args.force, quiet=args.quiet, cfc=args.cfc, workers=args.workers,
                    scheduler=args.scheduler)
