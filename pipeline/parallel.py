@@ -33,8 +33,11 @@ def open_client(workers: int | None = None, scheduler: str | None = None,
 
     if scheduler is not None and workers is not None:
         raise InputError("give either a scheduler address or a worker count, not both")
+    # one task a worker at a time: a run or a chunk is long, and a second one
+    # queued on a busy worker waits there while another worker idles
     with dask.config.set({"distributed.worker.daemon": False,
-                          "distributed.admin.tick.limit": "10s"}):
+                          "distributed.admin.tick.limit": "10s",
+                          "distributed.scheduler.worker-saturation": 1.0}):
         if scheduler is not None:
             try:
                 client = Client(scheduler, timeout=timeout_s, set_as_default=False)
@@ -49,8 +52,13 @@ def open_client(workers: int | None = None, scheduler: str | None = None,
         n = workers if workers is not None else default_workers()
         if n < 1:
             raise InputError(f"the worker count must be at least 1, got {n}")
+        # each worker's share of the cores: a run's own helpers (a forked piece of
+        # the tracking, native threads) must not oversubscribe the machine
+        share = str(max(1, default_workers() // n))
+        env = {"WATERENTRY_CORES": share, "OMP_NUM_THREADS": share,
+               "OPENBLAS_NUM_THREADS": share}
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=None, silence_logs=logging.ERROR, env=env)
         try:
             with Client(cluster, set_as_default=False) as client:
                 yield client

@@ -67,6 +67,9 @@ def _fork_context():
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cores = os.cpu_count() or 1
+    share = os.environ.get("WATERENTRY_CORES", "").strip()
+    if share.isdigit():  # this process's share of the cores (a campaign's worker)
+        cores = min(cores, int(share))
     if cores < 2 or "fork" not in mp.get_all_start_methods():
         return None
     return mp.get_context("fork")
