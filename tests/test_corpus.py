@@ -21,7 +21,8 @@ import pandas as pd
 import pytest
 
 from pipeline.cli import main
-from pipeline.synth.corpus import TRUTH_COLUMNS, make_clip, truth_rows, write_corpus_run
+from pipeline.synth.corpus import TRUTH_COLUMNS, make_clip, truth_rows
+from pipeline.synth.corpus_run import write_corpus_run
 from pipeline.synth.looks import ClipRenderer, fill_coverage
 from pipeline.synth.names import CODECS, FAMILIES
 

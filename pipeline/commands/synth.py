@@ -131,7 +131,8 @@ def _run_corpus(args) -> int:
     import time
 
     from pipeline.errors import InputError
-    from pipeline.synth.corpus import make_clip, write_corpus_run
+    from pipeline.synth.corpus import make_clip
+    from pipeline.synth.corpus_run import write_corpus_run
     from pipeline.synth.names import FAMILIES
 
     if args.scenario is not None:

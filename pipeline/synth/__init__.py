@@ -49,7 +49,7 @@ Python API (stable; tests and other tools code against it)
     ``Clip.ends(frames)`` gives head and tail pixels, ``Clip.outline(frame)``
     the silhouette; ``corpus_truth_rows(clip)`` the rows of its truth CSV;
     ``ClipRenderer(clip).render(i)`` frame i (uint8 BGR), drawn by
-    :mod:`pipeline.synth.looks`; ``write_corpus_run(out_dir, clips, command)``
+    :mod:`pipeline.synth.looks`; ``write_corpus_run(out_dir, clips, command)`` (:mod:`pipeline.synth.corpus_run`)
     the run folder.
 
 Conventions (``docs/formats.md``): camera world frame
@@ -78,7 +78,7 @@ _EXPORTS = {
     "make_scenario": "scenarios", "truth_row": "scenarios", "truth_rows": "scenarios",
     "visible_fraction": "scenarios", "silhouette_in_view": "scenarios",
     "FAMILIES": "names", "Clip": "corpus", "make_clip": "corpus",
-    "write_corpus_run": "corpus", "ClipRenderer": "looks",
+    "write_corpus_run": "corpus_run", "ClipRenderer": "looks",
 }
 _ALIASES = {"corpus_truth_rows": ("corpus", "truth_rows")}
 __all__ = sorted([*_EXPORTS, *_ALIASES])
