@@ -10,8 +10,6 @@ area-sampled 4 x 4 per pixel. Targets from the rig issue: reprojection RMS <
 from __future__ import annotations
 
 import json
-import shutil
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -90,10 +88,11 @@ def test_calibration_recovers_lens_and_plane(board_set, capsys):
     assert np.sqrt(np.mean(np.sum((back - uv) ** 2, axis=1))) < 0.5
 
 
-def test_rectified_view_is_orthographic(board_set):
+def test_rectified_view_is_orthographic(board_set, tmp_path):
     root, files = board_set
-    cal, _ = load_calibration(root / "calibration" / "onshore.json") \
-        if (root / "calibration" / "onshore.json").exists() else pytest.skip("needs the file")
+    out = tmp_path / "cal.json"
+    assert _calibrate(root, files["views"], files["plane"], "--out", str(out)) == 0
+    cal, _ = load_calibration(out)
     rv = rectified_view(cal)
     img = cv2.imread(str(files["plane"]), cv2.IMREAD_GRAYSCALE)
     rect = rv.rectify(img)

@@ -9,13 +9,14 @@ validate` gives the same comparison as inside the campaign.
 from __future__ import annotations
 
 import json
+import math
 import socket
 import time
 
 import pytest
 
 from pipeline.cli import main
-from test_validate import RUN_TOML, make_run
+from test_validate import make_run
 
 ENTRIES = [(21.7, 19.48, 25.43, 59.93), (20.0, 17.0, 10.0, 55.0), (23.0, 20.0, 35.0, 62.0)]
 
@@ -28,7 +29,6 @@ def _runs(tmp_path):
         text = text.replace("vx_ms = 21.7", f"vx_ms = {vx}").replace("vy_ms = 19.48", f"vy_ms = {vy}")
         text = text.replace("omega_degs = 25.43", f"omega_degs = {om}")
         text = text.replace("theta_deg = 59.93", f"theta_deg = {th}")
-        import math
         a = th - math.degrees(math.atan2(vy, vx))
         text = text.replace("alpha_deg = 18.02", f"alpha_deg = {a:.4f}")
         text = text.replace('name = "mini"', f'name = "entry-{k}"')

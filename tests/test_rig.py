@@ -31,12 +31,11 @@ def rig_run(tmp_path_factory):
     assert main(["synth", str(run), "--scenario", "steep", "--seed", "0", "--small",
                  "--camera-model", "onshore", "--quiet"]) == 0
     rig = json.loads((run / "truth" / "rig_onshore.json").read_text())
-    argv = shlex.split(rig["calibrate"])[1:]
+    # the command the synth wrote, its glob expanded and its paths taken from the run folder
+    args = [a for a in shlex.split(rig["calibrate"])[2:] if not a.endswith("*.png")]
+    args = [str(run / a) if a.startswith("calibration/") or a == "run.toml" else a for a in args]
     views = sorted((run / "calibration" / "onshore" / "views").glob("*.png"))
-    argv = [a if not a.endswith("*.png") else None for a in argv]
-    argv = [a for a in argv if a is not None]
-    fixed = [str(run / a) if a.startswith("calibration/") or a == "run.toml" else a for a in argv]
-    assert main([*fixed[:1], *map(str, views), *fixed[1:], "--quiet"]) == 0
+    assert main(["calibrate", *map(str, views), *args, "--quiet"]) == 0
     return run
 
 

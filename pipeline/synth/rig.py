@@ -156,7 +156,7 @@ def render_board(cam: RigCamera, pose: BoardPose, cols: int, rows: int, square_m
                  background: float = 110.0, ss: int = 4) -> np.ndarray:
     """Grey uint8 image of a chessboard with ``cols`` x ``rows`` inner corners
     (squares of ``square_mm``, a white margin of one square) seen through the lens."""
-    key = (id(cam), cam.width, cam.height, ss)
+    key = (cam.width, cam.height, cam.k.tobytes(), cam.dist.tobytes(), ss)  # the lens, not the object
     if key not in _RAY_CACHE:
         _RAY_CACHE.clear()
         _RAY_CACHE[key] = _sub_rays(cam, ss)

@@ -192,7 +192,8 @@ def _track_video(video_path: Path, camera: CameraModel, every: int, overlay, qui
         fix = camera.rectify   # a calibrated camera: measured in its rectified view
         pool = dec.pool if fix is None else [fix(f) for f in dec.pool]
         bg = median_background(pool, BACKGROUND_POOL)
-        dec.pool = pool = []
+        dec.pool = []
+        del pool  # the background is built: the pool's frames are no longer needed
         t_bg = time.perf_counter()
         over = OverlaySink(overlay, camera.cg_fraction) if overlay is not None else None
         pandas_ready.join()
