@@ -27,6 +27,7 @@ COMMANDS = {
     "accel": ("accel", "read, filter and summarise an accelerometer MCAP log"),
     "validate": ("validate", "run the whole pipeline on a run folder and write the report"),
     "campaign": ("campaign", "validate many runs as Dask tasks and write one report across them"),
+    "fit": ("fit", "estimate named model coefficients from the under-water tracks of runs"),
     "sweep": ("sweep", "parametric study of initial angle of attack or pitch rate"),
     "optimize": ("optimize", "optimal initial pitch rate for zero angle of attack (Eq. 26)"),
 }

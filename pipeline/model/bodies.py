@@ -168,6 +168,12 @@ class HydroModel:
         cone; 1 is von Karman, pi/2 the 2-D wedge).
     base_term : True keeps the slender-body base term of the truncated stern
         after full immersion (:func:`pipeline.model.impact.base_loads`).
+    added_mass_scale : multiplier of the sectional added mass rho pi R^2 in
+        every added-mass term (Eqs. 13-14 and the base term), not in the
+        buoyancy (default 1, the circle of strip theory).
+
+    The numeric fields eta_cdc, cd0, added_mass_scale and pileup are the
+    model's named coefficients (:mod:`pipeline.model.named`).
     """
 
     wetted: str = "geometric"
@@ -182,8 +188,15 @@ class HydroModel:
     entry_model: str = "geometric"
     pileup: float = PILEUP_CONE
     base_term: bool = False
+    added_mass_scale: float = 1.0
 
     def __post_init__(self):
+        for name in ("eta_cdc", "cd0", "added_mass_scale"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        if self.added_mass_scale <= 0:
+            raise ValueError(f"added_mass_scale must be > 0, got {self.added_mass_scale!r}")
         if self.entry_model not in ENTRY_MODELS:
             raise ValueError(f"entry_model must be 'geometric' or 'wagner', got {self.entry_model!r}")
         if not (math.isfinite(self.pileup) and 1.0 <= self.pileup <= 2.0):

@@ -79,7 +79,10 @@ class Params:
     m [kg], j [kg m^2] about the CG, x_cg [m from the tail], rho [kg/m^3],
     g [m/s^2], y_surface [m], length_m [m], xi_c_full [m]: centroid of the
     lateral area ahead of the CG. Built by :func:`make_params`; ``tables`` and
-    ``hydro`` are shared by all cases.
+    ``hydro`` are shared by all cases. The named coefficients
+    (:mod:`pipeline.model.named`) may differ per case: eta_cdc and cd0 (strip
+    viscous loads), am_scale (added-mass scale), pileup (Wagner factor);
+    a value every case shares is a float.
     """
 
     m: object
@@ -93,11 +96,23 @@ class Params:
     hydro: HydroModel
     table: CoefficientTable | None = None
     xi_c_full: object = 0.0
+    eta_cdc: object = None
+    cd0: object = None
+    am_scale: object = None
+    pileup: object = None
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        h = self.hydro
+        for name, value in (("eta_cdc", h.eta_cdc), ("cd0", h.cd0),
+                            ("am_scale", h.added_mass_scale), ("pileup", h.pileup)):
+            if getattr(self, name) is None:
+                setattr(self, name, float(value))
         # per-case constants of the right-hand side, computed once
-        self.kpi = self.rho * math.pi                 # sectional added mass / R^2
+        self.kpi = self.rho * math.pi                 # sectional added mass / R^2 (buoyancy)
+        # the added-mass scale enters only when some case differs from 1: the
+        # default runs keep their operations and their bits
+        self.scaled_am = not (isinstance(self.am_scale, float) and self.am_scale == 1.0)
         self.mg = self.m * self.g
         self.r2_base = self.tables.section_r2_scalar(0.0)       # R_b^2 of the stern [m^2]
         self.l_nose = nose_length(self.tables.shape) if self.hydro.entry_model == "wagner" else 0.0
@@ -160,7 +175,7 @@ def wetted_interval(state, p: Params, xp=NP, sin_th=None, cos_th=None, dy=None):
     xc = xp.clip(xc, 0.0, L)
     down = s > 0                                   # sin theta = 0 counts as nose down
     if p.hydro.entry_model == "wagner":            # pile-up on the nose (nose-down entry)
-        lw, dlw = pileup_wetted_length(L - xc, -rate, p.hydro.pileup, p.l_nose, xp)
+        lw, dlw = pileup_wetted_length(L - xc, -rate, p.pileup, p.l_nose, xp)
         xc_w = xp.clip(L - lw, 0.0, L)
         rate_w = xp.where(xp.inside(L - lw, 0.0, L), -dlw, 0.0)
         xc = xp.where(down, xc_w, xc)
@@ -217,17 +232,21 @@ def derivative(t, state, p: Params, xp=NP):
     l22, l26, l66 = added_masses_about_cg(i_r2, xcg, p.kpi)                     # Eq. 13
     dl22, dl26, dl66 = added_mass_rates(r2a, da, r2b, db, a - xcg, b - xcg, p.kpi)   # Eq. 14
     fx, fy, mth = gravity_buoyancy_loads(p.mg, p.g, l22, l26, s, c)            # Eqs. 4-6, 19
+    if p.scaled_am:                 # added-mass scale: every added-mass term, not the buoyancy
+        k = p.am_scale
+        l22, l26, l66, dl22, dl26, dl66 = (k * v for v in (l22, l26, l66, dl22, dl26, dl66))
     if hv.viscous != "none":
         if hv.viscous == "strip":
-            vx, vy, vm = strip_viscous_loads(p.tables, a, b, xcg, u, w, om, p.rho, hv.eta_cdc,
-                                             hv.cd0, xp, fa, fb)
+            vx, vy, vm = strip_viscous_loads(p.tables, a, b, xcg, u, w, om, p.rho, p.eta_cdc,
+                                             p.cd0, xp, fa, fb)
         else:
             vx, vy, vm = table_viscous_loads(p, fa, fb, u, w, xp)              # Eqs. 15-18
         fx = fx + vx
         fy = fy + vy
         mth = mth + vm
     if hv.base_term and hv.added_mass:                 # full immersion: the stern's base term
-        by, bm = base_loads(p.r2_base, u, w, om, xcg, p.kpi)
+        by, bm = base_loads(p.r2_base, u, w, om, xcg,
+                            p.kpi * p.am_scale if p.scaled_am else p.kpi)
         full = (a <= 0.0) & (b >= p.length_m) if xp.batch else (a <= 0.0 and b >= p.length_m)
         fy = fy + xp.where(full, by, 0.0)
         mth = mth + xp.where(full, bm, 0.0)
@@ -271,11 +290,15 @@ def kirchhoff_accelerations(m, j, lam, dlam, u, w, om, loads, xp=NP):
     return rhs_u / m, (m33 * rhs_w + l26 * rhs_q) / det, (m22 * rhs_q + l26 * rhs_w) / det
 
 
-def make_params(bodies, entries, hydro: HydroModel, xp=NP):
+def make_params(bodies, entries, hydro: HydroModel, xp=NP, coefficients=None):
     """Params and initial state rows for one case (xp = PY) or N cases (NP).
 
     bodies : a Body or a sequence of N Bodies sharing one Shape object
     entries : an EntryState or a sequence of N
+    coefficients : optional {name: N values} of named coefficients
+        (:mod:`pipeline.model.named`) that differ per case; the others are
+        ``hydro``'s. ValueError on an unknown name, a wrong length or a value
+        out of its range.
     """
     single = xp is not NP
     if single:
@@ -312,6 +335,7 @@ def make_params(bodies, entries, hydro: HydroModel, xp=NP):
             return float(vals[0])
         return np.asarray(vals, float)
 
+    per_case = _coefficient_columns(coefficients, n, col)
     p = Params(
         m=col([bd.mass_kg for bd in bodies]),
         j=col([bd.pitch_inertia_kgm2 for bd in bodies]),
@@ -324,9 +348,28 @@ def make_params(bodies, entries, hydro: HydroModel, xp=NP):
         hydro=hydro,
         table=table,
         xi_c_full=col(xi_c_full),
+        **per_case,
     )
     state = rows[0] if single else [np.array(c, float) for c in zip(*rows)]
     return p, state
+
+
+_PARAM_OF = {"eta_cdc": "eta_cdc", "cd0": "cd0", "added_mass_scale": "am_scale",
+             "pileup": "pileup"}
+
+
+def _coefficient_columns(coefficients, n: int, col) -> dict:
+    """{Params field: column} of the per-case named coefficients."""
+    from pipeline.model.named import coefficient
+
+    out = {}
+    for name, vals in (coefficients or {}).items():
+        c = coefficient(name)
+        vals = np.atleast_1d(np.asarray(vals, float))
+        if vals.shape != (n,):
+            raise ValueError(f"coefficient {name}: {vals.size} values for {n} cases")
+        out[_PARAM_OF[c.field]] = col([c.check(float(v)) for v in vals])
+    return out
 
 
 def specific_force_g(state, deriv, p: Params, sensor_xi_m, xp=NP):

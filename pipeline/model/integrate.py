@@ -359,7 +359,7 @@ def simulate(body: Body, entry: EntryState, t_end_s: float = 0.15, dt_s: float =
 
 def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
                    hydro: HydroModel | None = None, sensor_from_tail_m=None,
-                   record_every: int = 1) -> BatchResult:
+                   record_every: int = 1, coefficients=None) -> BatchResult:
     """Simulate N water entries at once (numpy-vectorised RK4, fixed step).
 
     Parameters
@@ -368,6 +368,10 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
         inertia, water and gravity may differ; the shape must be shared)
     entries : sequence of N EntryState
     sensor_from_tail_m : None (CG), a float, or (N,) stations [m from the tail]
+    coefficients : optional {name: (N,) values} of named coefficients
+        (:data:`pipeline.model.named.COEFFICIENTS`: crossflow_cd, axial_cd,
+        added_mass_scale, pileup) that differ per case; case i then equals
+        ``simulate`` with ``with_coefficients(hydro, {name: values[i]})``
     other parameters : as :func:`simulate`
 
     Returns
@@ -381,7 +385,7 @@ def simulate_batch(bodies, entries, t_end_s: float = 0.15, dt_s: float = 1e-4,
     if not entries:
         raise ValueError("simulate_batch needs at least one entry state")
     n = _check_dt(t_end_s, dt_s, record_every)
-    p, st = make_params(bodies, entries, hydro, xp=NP)
+    p, st = make_params(bodies, entries, hydro, xp=NP, coefficients=coefficients)
     ncase = len(entries)
     if sensor_from_tail_m is None:
         sensor_xi = np.zeros(ncase)
