@@ -55,6 +55,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "tilt, roll in degrees; defaults 65, -0.25, 0.08, 0, 0, 12, 5, "
                              "2), and write its calibration board images (calibration/CAM/) "
                              "for `waterentry calibrate`")
+    parser.add_argument("--physics-truth", default=None, metavar="NAME=VALUE,...",
+                        help="under water, the truth is the project's model with these named "
+                             "coefficients (`waterentry fit --list`) from the scenario's entry "
+                             "state, e.g. crossflow_cd=1.1,added_mass_scale=0.9")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -89,10 +93,18 @@ def run(args) -> int:
         raise InputError(f"--onshore-s: must be between 0.02 and 0.4 s, got {on_s:g}")
     if uw_s is not None and not 0.02 <= uw_s <= 0.2:
         raise InputError(f"--underwater-s: must be between 0.02 and 0.2 s, got {uw_s:g}")
+    physics = None
+    if args.physics_truth is not None:
+        from pipeline.model.named import parse_assignments
+
+        try:
+            physics = parse_assignments(args.physics_truth)
+        except ValueError as exc:
+            raise InputError(f"--physics-truth: {exc}") from None
     t0 = time.perf_counter()
     try:
         sc = make_scenario(args.scenario, args.seed, scale=scale, onshore_s=on_s,
-                           underwater_s=uw_s)
+                           underwater_s=uw_s, physics_truth=physics)
     except ValueError as exc:
         raise InputError(f"--scenario {args.scenario}: {exc}") from None
     if args.camera_model:
@@ -137,6 +149,8 @@ def _run_corpus(args) -> int:
 
     if args.scenario is not None:
         raise InputError("--scenario cannot be combined with --look random")
+    if args.physics_truth is not None:
+        raise InputError("--physics-truth cannot be combined with --look random")
     if args.camera_model:
         raise InputError("--camera-model cannot be combined with --look random")
     for opt in ("scale", "onshore_s", "underwater_s"):

@@ -117,7 +117,10 @@ def run_toml(sc: Scenario, peaks: dict, accel_format: str) -> str:
     out += _section("accelerometer", dict(mcap="accel.mcap", topic="/accel",
                                           sensor_from_tail_m=sc.sensor_from_tail_m,
                                           entry_log_time_ns=ENTRY_LOG_TIME_NS))
-    out += _section("simulation", SIMULATION)
+    physics = sc.options.get("physics_truth") or {}
+    # a pile-up factor only acts with Wagner's entry model: the run is simulated with it
+    out += _section("simulation", dict(SIMULATION, entry_model="wagner") if "pileup" in physics
+                    else SIMULATION)
     if sc.published:
         ref = dict(PAPER_REFERENCE)
         es = PAPER_ENTRY_REF

@@ -259,8 +259,13 @@ def _onshore_camera(truth, size_on, scale: float, on_window: float, on_travel: i
 
 
 def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
-                  onshore_s: float | None = None, underwater_s: float | None = None) -> Scenario:
+                  onshore_s: float | None = None, underwater_s: float | None = None,
+                  physics_truth: dict[str, float] | None = None) -> Scenario:
     """Build scenario ``name`` (see :data:`SCENARIOS`) for ``seed``.
+
+    ``physics_truth`` ({named coefficient: value}) replaces the scenario's
+    under-water path by the project's model with those coefficients, from the
+    same entry state (:mod:`pipeline.synth.physics`).
 
     ``scale`` (0 < scale <= 1) shrinks both images (mm/px grows by 1/scale);
     ``onshore_s`` / ``underwater_s`` shorten the on-shore window (seconds of
@@ -300,6 +305,16 @@ def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
         on_window = par.get("on_window", on_window)
         truth = decelerating_path(entry, length, cg, g, **kw)
         desc = f"Synthetic run, scenario {name}: {SCENARIOS[name]}. Not a recording."
+    options = dict(scale=scale, onshore_s=onshore_s, underwater_s=underwater_s)
+    if physics_truth:
+        from pipeline.model import Body
+        from pipeline.synth.physics import physics_truth as model_truth
+
+        body = Body(length, mass, cg, inertia, Shape.paper(length), 1000.0, g)
+        truth = model_truth(entry, body, dict(physics_truth))
+        options["physics_truth"] = {k: float(v) for k, v in physics_truth.items()}
+        desc += (" Under water the truth is the project's model with "
+                 + ", ".join(f"{k} = {v:g}" for k, v in physics_truth.items()) + ".")
     if onshore_s is not None:
         on_window = float(onshore_s)
     uw_window = 0.16 if underwater_s is None else float(underwater_s)
@@ -334,8 +349,7 @@ def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
                     pitch_inertia_kgm2=inertia, density_kgm3=1000.0, g_ms2=g, truth=truth,
                     cameras=cams, sensor_from_tail_m=sensor, accel_rate_hz=20000.0,
                     accel_window_s=(-0.1, 0.2), accel_noise_g=0.25, ringing=ringing,
-                    fit_info=fit_info,
-                    options=dict(scale=scale, onshore_s=onshore_s, underwater_s=underwater_s))
+                    fit_info=fit_info, options=options)
 
 
 def truth_row(scenario: Scenario, camera_name: str, frame_index: int) -> dict:

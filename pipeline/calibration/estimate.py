@@ -1,0 +1,220 @@
+"""Weighted least-squares estimation of model coefficients over runs, and how sure it is.
+
+Pure numerics (no file I/O, no CLI). The runs are reached through one
+callable, so that the simulations can go anywhere (a Dask cluster, a test's
+analytic model):
+
+    evaluate(points, jac) -> [(r_i (K_i, m_i), J_i (K_i, m_i, p) or None) for run i]
+
+``points[i]`` holds the K_i parameter vectors (K_i, p) run i is evaluated
+at, ``r_i`` its weighted residuals there and ``J_i`` their Jacobian. The
+parameters x are dimensionless (multipliers of the coefficients' defaults).
+
+- :func:`fit`: ``scipy.optimize.least_squares`` (trust-region reflective,
+  within bounds) of the sum of the runs' squared weighted residuals;
+- :func:`uncertainty`: the covariance s^2 (J^T J)^-1 from the Jacobian at the
+  optimum (s^2 = chi^2 / (m - p), the weights being estimated), standard
+  errors, correlations, the 95 % interval (Student t), and identifiability
+  from the singular values of J: a direction along which x is known to worse
+  than ``UNIDENTIFIED_STD`` (a flat or degenerate direction) leaves each
+  coefficient that takes part in it without a number;
+- :func:`bootstrap`: the fit repeated on runs drawn with replacement;
+- :func:`leave_one_out`: the fit without each run in turn, and that run's
+  error predicted by it.
+
+The bootstrap and the leave-one-out refits run in lockstep
+(:func:`lockstep_fits`): damped Gauss-Newton (Levenberg-Marquardt) steps of
+all the refits at once, started from the full fit, so that each iteration is
+one batch of simulations per run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+UNIDENTIFIED_STD = 0.2    # std of the multiplier along a direction above which it is not known
+TAKES_PART = 0.2          # |component| of a coefficient in such a direction that makes it unknown
+FLAT_ALONE = 0.95         # ... and the component above which the direction is its own (flat)
+LOCKSTEP_ITERATIONS = 8
+
+
+@dataclass
+class Fit:
+    """The least-squares estimate: multipliers x, the stacked residuals and Jacobian
+    at x, each run's chi^2 there, and what least_squares said."""
+
+    x: np.ndarray
+    r: np.ndarray
+    jac: np.ndarray
+    run_chi2: list
+    nfev: int
+    status: int
+    message: str
+    run_slices: list = field(default_factory=list)
+
+
+def _stack(evals):
+    r = np.concatenate([e[0][0] for e in evals])
+    j = np.concatenate([e[1][0] for e in evals]) if evals[0][1] is not None else None
+    return r, j
+
+
+def fit(evaluate, n_runs: int, x0, lower, upper) -> Fit:
+    """Minimise sum_i |r_i(x)|^2 over x in [lower, upper] (``least_squares``, method
+    "trf"), the residuals and the Jacobian of each trial point from one evaluation."""
+    from scipy.optimize import least_squares
+
+    cache: dict = {}
+
+    def at(x):
+        key = tuple(np.asarray(x, float))
+        if key not in cache:
+            evals = evaluate([np.asarray(x, float)[None, :]] * n_runs, True)
+            cache.clear()
+            cache[key] = (evals, *_stack(evals))
+        return cache[key]
+
+    x0 = np.clip(np.asarray(x0, float), lower, upper)
+    res = least_squares(lambda x: at(x)[1], x0, jac=lambda x: at(x)[2], bounds=(lower, upper),
+                        method="trf", x_scale=1.0, xtol=1e-10, ftol=1e-10, gtol=1e-10,
+                        max_nfev=100)
+    evals, r, j = at(res.x)
+    sizes = [e[0].shape[1] for e in evals]
+    edges = np.cumsum([0, *sizes])
+    chi = [float(e[0][0] @ e[0][0]) for e in evals]
+    return Fit(np.asarray(res.x, float), r, j, chi, int(res.nfev), int(res.status),
+               str(res.message), [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])])
+
+
+def uncertainty(jac: np.ndarray, r: np.ndarray, x: np.ndarray, names) -> dict:
+    """Standard errors, correlations, 95 % intervals and identifiability at the optimum.
+
+    jac (m, p), r (m,) : weighted residuals and their Jacobian; x (p,) the estimate.
+    Returns {"chi2", "dof", "s2", "cov" (p, p; inf where unknown), "std" (p,),
+    "ci95" (p, 2), "corr", "singular_values", "condition", "identifiable" (p,),
+    "reason" (p,)}.
+    """
+    from scipy.stats import t as student_t
+
+    m, p = jac.shape
+    chi2 = float(r @ r)
+    dof = m - p
+    s2 = chi2 / dof if dof > 0 else float("nan")
+    u, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    tiny = sv <= sv.max(initial=0.0) * 1e-12 if sv.size else np.zeros(0, bool)
+    with np.errstate(divide="ignore"):
+        dir_std = np.where(tiny, np.inf, math.sqrt(s2 if math.isfinite(s2) else 1.0)
+                           / np.where(tiny, 1.0, sv))
+    cov = (vt.T * np.where(tiny, 0.0, 1.0 / np.where(tiny, 1.0, sv)) ** 2) @ vt
+    cov = cov * (s2 if math.isfinite(s2) else np.nan)
+    weak = dir_std > UNIDENTIFIED_STD
+    identifiable, reason = [], []
+    for k in range(p):
+        part = [j for j in range(sv.size) if weak[j] and abs(vt[j, k]) > TAKES_PART]
+        if not part:
+            identifiable.append(True)
+            reason.append("")
+            continue
+        identifiable.append(False)
+        j = max(part, key=lambda q: abs(vt[q, k]))
+        others = [names[q] for q in range(p) if q != k and abs(vt[j, q]) > TAKES_PART]
+        if abs(vt[j, k]) > FLAT_ALONE or not others:
+            reason.append(f"flat: the runs do not constrain it (std {_fmt(dir_std[j])} of "
+                          f"the default along its direction)")
+        else:
+            reason.append(f"degenerate with {', '.join(others)} (std {_fmt(dir_std[j])} of the "
+                          f"default along their combination)")
+    var = np.diag(cov).copy()
+    for k in range(p):
+        if any(weak[j] and abs(vt[j, k]) > TAKES_PART and tiny[j] for j in range(sv.size)):
+            var[k] = np.inf
+    std = np.sqrt(var)
+    tq = float(student_t.ppf(0.975, dof)) if dof > 0 else float("nan")
+    ci = np.stack([x - tq * std, x + tq * std], axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(std, std)
+    cond = float(sv.max() / sv.min()) if sv.size and sv.min() > 0 else float("inf")
+    return {"chi2": chi2, "dof": dof, "s2": s2, "cov": cov, "std": std, "ci95": ci,
+            "corr": corr, "singular_values": sv, "condition": cond,
+            "direction_std": dir_std, "directions": vt,
+            "identifiable": identifiable, "reason": reason, "t_quantile": tq}
+
+
+def _fmt(v: float) -> str:
+    return "inf" if not math.isfinite(v) else f"{v:.3g}"
+
+
+def lockstep_fits(evaluate, n_runs: int, weights: np.ndarray, x_start: np.ndarray,
+                  lower, upper, start_evals=None, iterations: int = LOCKSTEP_ITERATIONS):
+    """K weighted refits at once: minimise sum_i w_ki |r_i(x_k)|^2 for each row k of
+    ``weights`` (K, n_runs), from ``x_start`` (p,), by damped Gauss-Newton steps
+    within [lower, upper]; each iteration is one evaluation of every run at the K
+    current points. ``start_evals`` (evaluate's answer at x_start, one point)
+    saves the first evaluation. Returns (x (K, p), cost (K,), converged (K,))."""
+    w = np.asarray(weights, float)
+    k = w.shape[0]
+    p = len(x_start)
+    x = np.tile(np.asarray(x_start, float), (k, 1))
+    if start_evals is None:
+        start_evals = evaluate([x[:1]] * n_runs, True)
+    evals = [(np.repeat(r, k, axis=0), np.repeat(j, k, axis=0)) for r, j in start_evals]
+    best_x = x.copy()
+    best_cost = np.full(k, np.inf)
+    g_best = np.zeros((k, p))
+    h_best = np.zeros((k, p, p))
+    mu = np.full(k, 1e-4)
+    converged = np.zeros(k, bool)
+    lo, hi = np.asarray(lower, float), np.asarray(upper, float)
+    for it in range(iterations + 1):
+        cost = np.zeros(k)
+        g = np.zeros((k, p))
+        h = np.zeros((k, p, p))
+        for i, (r, jac) in enumerate(evals):
+            cost += w[:, i] * np.einsum("km,km->k", r, r)
+            g += w[:, i, None] * np.einsum("kmp,km->kp", jac, r)
+            h += w[:, i, None, None] * np.einsum("kmp,kmq->kpq", jac, jac)
+        better = cost < best_cost
+        small = better & (best_cost - cost <= 1e-9 * np.maximum(cost, 1e-300))
+        converged |= small
+        best_x[better] = x[better]
+        best_cost[better] = cost[better]
+        g_best[better] = g[better]
+        h_best[better] = h[better]
+        mu = np.where(better, mu / 3.0, mu * 4.0)
+        if it == iterations or converged.all():
+            break
+        step = np.zeros((k, p))
+        for q in range(k):
+            hq = h_best[q]
+            damp = mu[q] * np.diag(np.diag(hq) + 1e-12 * (np.trace(hq) / p + 1e-300))
+            step[q] = -np.linalg.lstsq(hq + damp, g_best[q], rcond=None)[0]
+        x = np.clip(best_x + step, lo, hi)
+        moved = np.max(np.abs(x - best_x), axis=1) > 1e-8
+        converged |= ~moved
+        evals = evaluate([x] * n_runs, True)
+    return best_x, best_cost, converged
+
+
+def bootstrap(evaluate, n_runs: int, x_hat, lower, upper, n_boot: int, seed: int,
+              start_evals=None) -> dict:
+    """The fit on ``n_boot`` resamples of the runs (drawn with replacement, ``seed``):
+    the estimates (n_boot, p), their std and 2.5-97.5 % percentiles."""
+    rng = np.random.default_rng(seed)
+    counts = np.stack([np.bincount(rng.integers(0, n_runs, n_runs), minlength=n_runs)
+                       for _ in range(n_boot)]).astype(float)
+    xs, _, conv = lockstep_fits(evaluate, n_runs, counts, x_hat, lower, upper, start_evals)
+    return {"x": xs, "std": np.std(xs, axis=0, ddof=1) if n_boot > 1 else np.zeros(len(x_hat)),
+            "ci95": np.percentile(xs, [2.5, 97.5], axis=0).T, "converged": int(conv.sum()),
+            "n": int(n_boot)}
+
+
+def leave_one_out(evaluate, n_runs: int, x_hat, lower, upper, start_evals=None) -> dict:
+    """The fit without each run in turn: the estimates (n_runs, p), and each left-out
+    run's weighted residuals at the estimate made without it (one more evaluation)."""
+    w = 1.0 - np.eye(n_runs)
+    xs, _, conv = lockstep_fits(evaluate, n_runs, w, x_hat, lower, upper, start_evals)
+    evals = evaluate([xs[i:i + 1] for i in range(n_runs)], False)
+    return {"x": xs, "residuals": [e[0][0] for e in evals], "converged": conv.tolist()}

@@ -1,0 +1,124 @@
+"""Fit numerics on analytic residual problems (no simulation): the estimate, its
+standard errors against the closed form, identifiability, bootstrap, leave-one-out."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.calibration import estimate as E
+
+SIGMA = 0.05
+
+
+def _linear_runs(seed=0, n_runs=4, truth=(1.3, 0.7)):
+    """Run i: y = a t + b t^2 on its own times, noise SIGMA: a linear least-squares problem."""
+    rng = np.random.default_rng(seed)
+    runs = []
+    for i in range(n_runs):
+        t = np.linspace(0.1, 1.0 + 0.3 * i, 12)
+        a = np.stack([t, t * t], axis=1)
+        runs.append((a, a @ np.array(truth) + rng.normal(0, SIGMA, t.size)))
+    return runs
+
+
+def _evaluator(runs, model):
+    def evaluate(points, jac):
+        out = []
+        for (t_or_a, y), xs in zip(runs, points):
+            r, j = model(t_or_a, y, np.atleast_2d(xs))
+            out.append((r, j if jac else None))
+        return out
+    return evaluate
+
+
+def _linear(a, y, xs):
+    r = (xs @ a.T - y[None, :]) / SIGMA
+    return r, np.repeat((a / SIGMA)[None], xs.shape[0], axis=0)
+
+
+def test_linear_fit_and_its_errors_are_the_closed_form():
+    runs = _linear_runs()
+    ev = _evaluator(runs, _linear)
+    f = E.fit(ev, len(runs), [1.0, 1.0], [0.0, 0.0], [5.0, 5.0])
+    a = np.concatenate([r[0] for r in runs])
+    y = np.concatenate([r[1] for r in runs])
+    beta, *_ = np.linalg.lstsq(a, y, rcond=None)            # oracle: ordinary least squares
+    assert f.x == pytest.approx(beta, abs=1e-8)
+    u = E.uncertainty(f.jac, f.r, f.x, ["a", "b"])
+    res = y - a @ beta
+    s2 = res @ res / (y.size - 2)
+    cov = s2 * np.linalg.inv(a.T @ a)                       # oracle: s^2 (A^T A)^-1
+    assert u["std"] == pytest.approx(np.sqrt(np.diag(cov)), rel=1e-6)
+    assert u["corr"][0, 1] == pytest.approx(cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1]), rel=1e-6)
+    assert all(u["identifiable"])
+    assert np.all(u["ci95"][:, 0] < beta) and np.all(beta < u["ci95"][:, 1])
+    assert u["s2"] == pytest.approx(s2 / SIGMA**2, rel=1e-9)   # in units of the weights
+
+
+def test_nonlinear_fit_recovers_its_truth():
+    # y = a exp(-b t): the Gauss-Newton problem least_squares solves, within its intervals
+    rng = np.random.default_rng(3)
+    truth = np.array([2.0, 3.0])
+    runs = []
+    for i in range(3):
+        t = np.linspace(0.0, 1.0 + 0.5 * i, 20)
+        runs.append((t, truth[0] * np.exp(-truth[1] * t) + rng.normal(0, SIGMA, t.size)))
+
+    def model(t, y, xs):
+        e = np.exp(-xs[:, 1:2] * t[None, :])
+        r = (xs[:, 0:1] * e - y[None, :]) / SIGMA
+        j = np.stack([e, -xs[:, 0:1] * t[None, :] * e], axis=2) / SIGMA
+        return r, j
+
+    ev = _evaluator(runs, model)
+    f = E.fit(ev, 3, [1.0, 1.0], [0.01, 0.01], [10.0, 10.0])
+    u = E.uncertainty(f.jac, f.r, f.x, ["a", "b"])
+    assert np.all(np.abs(f.x - truth) < 3 * u["std"])
+    assert np.all(u["ci95"][:, 0] < truth) and np.all(truth < u["ci95"][:, 1])
+
+
+def test_a_degenerate_pair_and_a_flat_coefficient_get_no_number():
+    # y = (a b) t: only the product is known; c does not enter at all
+    rng = np.random.default_rng(1)
+    t = np.linspace(0.1, 1.0, 15)
+    runs = [(t, 1.2 * t + rng.normal(0, SIGMA, t.size))]
+
+    def model(t, y, xs):
+        a, b, c = xs[:, 0:1], xs[:, 1:2], xs[:, 2:3]
+        r = (a * b * t[None, :] - y[None, :]) / SIGMA + 0.0 * c
+        j = np.stack([b * t[None, :], a * t[None, :], 0.0 * t[None, :] + 0.0 * c], axis=2) / SIGMA
+        return r, j
+
+    f = E.fit(_evaluator(runs, model), 1, [1.0, 1.0, 1.0], [0.1] * 3, [5.0] * 3)
+    u = E.uncertainty(f.jac, f.r, f.x, ["a", "b", "c"])
+    assert u["identifiable"] == [False, False, False]
+    assert "degenerate with b" in u["reason"][0] and "degenerate with a" in u["reason"][1]
+    assert u["reason"][2].startswith("flat")
+    assert f.x[0] * f.x[1] == pytest.approx(1.2, rel=0.05)   # the product is still fitted
+
+
+def test_leave_one_out_is_the_refit_without_the_run():
+    runs = _linear_runs(seed=5, n_runs=4)
+    ev = _evaluator(runs, _linear)
+    f = E.fit(ev, 4, [1.0, 1.0], [0.0, 0.0], [5.0, 5.0])
+    loo = E.leave_one_out(ev, 4, f.x, [0.0, 0.0], [5.0, 5.0])
+    for i in range(4):
+        a = np.concatenate([r[0] for k, r in enumerate(runs) if k != i])
+        y = np.concatenate([r[1] for k, r in enumerate(runs) if k != i])
+        beta = np.linalg.lstsq(a, y, rcond=None)[0]          # oracle: the refit without run i
+        assert loo["x"][i] == pytest.approx(beta, abs=1e-6)
+        pred = (runs[i][0] @ beta - runs[i][1]) / SIGMA
+        assert loo["residuals"][i] == pytest.approx(pred, abs=1e-5)
+
+
+def test_bootstrap_spread_matches_the_jacobian_errors():
+    # many runs of a linear problem: the bootstrap std over runs is near the closed form
+    runs = _linear_runs(seed=2, n_runs=30)
+    ev = _evaluator(runs, _linear)
+    f = E.fit(ev, 30, [1.0, 1.0], [0.0, 0.0], [5.0, 5.0])
+    u = E.uncertainty(f.jac, f.r, f.x, ["a", "b"])
+    b = E.bootstrap(ev, 30, f.x, [0.0, 0.0], [5.0, 5.0], n_boot=300, seed=0)
+    assert b["converged"] == 300
+    assert b["std"] == pytest.approx(u["std"], rel=0.3)
+    assert np.all(b["ci95"][:, 0] < f.x) and np.all(f.x < b["ci95"][:, 1])
