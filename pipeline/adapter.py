@@ -12,6 +12,8 @@ station, with the same checks:
   value finite, ``alpha_deg`` (when given) consistent with theta and the
   velocity direction;
 - :func:`hydro_model`, :func:`read_coefficient_csv`: the hydrodynamic choices;
+- :func:`read_fit_coefficients`, :func:`run_coefficients`: the named coefficients of
+  a ``waterentry fit`` result named by ``[model] coefficients``;
 - :func:`sensor_station`: where the loads are evaluated;
 - :func:`model_inputs`: the JSON-able configuration slice a simulation depends on.
 
@@ -29,6 +31,7 @@ import numpy as np
 from pipeline.config import RunConfig, Vehicle, Water
 from pipeline.errors import ConfigError, InputError
 from pipeline.model import Body, CoefficientTable, EntryState, HydroModel, Shape
+from pipeline.model.named import coefficient, with_coefficients
 from pipeline.tables import read_csv
 
 ALPHA_MATCH_DEG = 0.1      # issue 2: alpha_deg given beside theta and the velocity must agree
@@ -194,9 +197,52 @@ def hydro_model(wetted: str, viscous: str = "strip",
 
 
 def run_hydro(cfg: RunConfig) -> HydroModel:
-    """The run's HydroModel ([simulation] wetted, entry_model, base_term; strip viscous loads)."""
+    """The run's HydroModel ([simulation] wetted, entry_model, base_term; strip viscous
+    loads; the named coefficients of [model] coefficients, the defaults otherwise)."""
     s = cfg.simulation
-    return hydro_model(s.wetted, entry_model=s.entry_model, base_term=s.base_term)
+    hydro = hydro_model(s.wetted, entry_model=s.entry_model, base_term=s.base_term)
+    values = run_coefficients(cfg)
+    return with_coefficients(hydro, values) if values else hydro
+
+
+_FITS: dict = {}
+
+
+def read_fit_coefficients(path: Path) -> dict[str, float]:
+    """The identifiable coefficients of a ``waterentry fit`` result (fit.json):
+    {name: value}. InputError naming the file when it is not one."""
+    from pipeline.ioutil import read_json
+
+    path = Path(path)
+    try:
+        key = (str(path.resolve()), path.stat().st_mtime_ns, path.stat().st_size)
+    except OSError:
+        raise InputError(f"{path}: fit result not found ([model] coefficients)") from None
+    if key in _FITS:
+        return dict(_FITS[key])
+    doc = read_json(path, "fit result")
+    coefs = doc.get("coefficients") if isinstance(doc, dict) else None
+    if not isinstance(coefs, dict):
+        raise InputError(f"{path}: not a fit result (no 'coefficients' object)")
+    out = {}
+    for name, c in coefs.items():
+        try:
+            named = coefficient(name)
+            if not isinstance(c, dict) or "identifiable" not in c:
+                raise ValueError(f"coefficient {name} lacks 'identifiable'")
+            if c["identifiable"]:
+                out[name] = named.check(c.get("value"))
+        except ValueError as exc:
+            raise InputError(f"{path}: {exc}") from None
+    _FITS[key] = dict(out)
+    return out
+
+
+def run_coefficients(cfg: RunConfig) -> dict[str, float]:
+    """The named coefficients the run's [model] sets: {name: value} (empty: the defaults)."""
+    if cfg.model.coefficients is None:
+        return {}
+    return read_fit_coefficients(cfg.model.coefficients)
 
 
 def sensor_station(cfg: RunConfig) -> float | None:
@@ -215,4 +261,5 @@ def model_inputs(cfg: RunConfig) -> dict:
         "water": {"density_kgm3": cfg.water.density_kgm3, "g_ms2": cfg.water.g_ms2},
         "simulation": dataclasses.asdict(cfg.simulation),
         "sensor_from_tail_m": sensor_station(cfg),
+        **({"coefficients": run_coefficients(cfg)} if cfg.model.coefficients is not None else {}),
     }

@@ -82,6 +82,17 @@ class Simulation:
 
 
 @dataclass(frozen=True)
+class Model:
+    """[model]: where the run's named model coefficients come from.
+
+    coefficients : a fit result (``waterentry fit``'s fit.json) whose
+        identifiable coefficients replace the defaults; None: every default.
+    """
+
+    coefficients: Path | None = None
+
+
+@dataclass(frozen=True)
 class RunConfig:
     path: Path
     name: str
@@ -95,6 +106,7 @@ class RunConfig:
     simulation: Simulation
     tolerances: dict[str, float] = field(default_factory=dict)
     raw: dict[str, Any] = field(default_factory=dict, repr=False)
+    model: Model = field(default_factory=Model)
 
     @property
     def root(self) -> Path:
@@ -123,6 +135,7 @@ _KNOWN = {
                       "time_base"},
     "reference": {"table", "peak_radial_g", "peak_time_s", "entry_state", "source"},
     "simulation": {"dt_s", "t_end_s", "wetted", "entry_model", "base_term"},
+    "model": {"coefficients"},
     "tolerances": None,  # free-form: name -> number
     "truth": None,  # synthetic runs: where the ground truth lives
 }
@@ -357,6 +370,8 @@ def load_run(path: str | Path) -> RunConfig:
     accel = _accelerometer(r, doc, vehicle)
     reference = _reference(r, doc, path)
     simulation = _simulation(r, doc)
+    m = r.section(doc, "model", required=False) or {}
+    model = Model(coefficients=r.file(m, "model", "coefficients", required=False))
     tol = r.section(doc, "tolerances", required=False) or {}
     tolerances = {k: r.number(tol, "tolerances", k) for k in tol}
     return RunConfig(
@@ -372,4 +387,5 @@ def load_run(path: str | Path) -> RunConfig:
         simulation=simulation,
         tolerances=tolerances,
         raw=doc,
+        model=model,
     )

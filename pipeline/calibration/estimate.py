@@ -79,7 +79,7 @@ def fit(evaluate, n_runs: int, x0, lower, upper) -> Fit:
 
     x0 = np.clip(np.asarray(x0, float), lower, upper)
     res = least_squares(lambda x: at(x)[1], x0, jac=lambda x: at(x)[2], bounds=(lower, upper),
-                        method="trf", x_scale=1.0, xtol=1e-10, ftol=1e-10, gtol=1e-10,
+                        method="trf", x_scale=1.0, xtol=1e-8, ftol=1e-10, gtol=1e-10,
                         max_nfev=100)
     evals, r, j = at(res.x)
     sizes = [e[0].shape[1] for e in evals]

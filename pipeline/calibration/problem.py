@@ -22,17 +22,20 @@ multipliers of their defaults, x_k = value_k / default_k.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.model import Body, EntryState, HydroModel, simulate_batch
-from pipeline.model.named import coefficient
+from pipeline.model import Body, EntryState, HydroModel, simulate, simulate_batch
+from pipeline.model.named import coefficient, with_coefficients
 from pipeline.uncertainty import scatter_about_fit
 
 SIGMA_FLOOR_DEG = 0.02     # slope [deg]: below the tracker's stated sub-pixel slope error
 SIGMA_FLOOR_MM = 0.2       # CG displacement [mm]
 FD_STEP = 1e-4             # forward-difference step of the Jacobian, in multipliers x
+SLOPE_JUMP_DEG = 30.0      # a track sample this far from its neighbours' slope is dropped
+BATCH_FROM = 16            # cases from which one batch beats the single-case loop
 
 
 @dataclass
@@ -87,7 +90,32 @@ def aligned_track(t_s, x_mm, y_mm, slope_deg, travel: int, t_shift_s: float, t_e
                          f"simulated span (3 needed)")
     order = np.argsort(t[ok], kind="stable")
     t, x, y, th = (v[ok][order] for v in (t, x, y, th))
+    keep = consistent_slopes(th)
+    if np.count_nonzero(keep) < 3:
+        raise ValueError("fewer than 3 under-water samples with a consistent slope")
+    th = unwrap_slopes(th)
+    t, x, y, th = (v[keep] for v in (t, x, y, th))
     return t, th, travel * (x - x[0]), y - y[0]
+
+
+def unwrap_slopes(th_deg):
+    """Slopes [deg] on the branch (mod 360) of the median one, so that a track whose
+    angles run on another turn (-295 for 65) compares with the simulation."""
+    th = np.asarray(th_deg, float)
+    ref = float(np.median(np.mod(th, 360.0)))
+    return ref + np.mod(th - ref + 180.0, 360.0) - 180.0
+
+
+def consistent_slopes(th_deg, limit_deg: float = SLOPE_JUMP_DEG) -> np.ndarray:
+    """True where a sample's slope (mod 360) is within ``limit_deg`` of the median of
+    its five neighbours: a sample with nose and tail swapped (180 deg off) is dropped."""
+    th = unwrap_slopes(th_deg)
+    n = th.size
+    keep = np.ones(n, bool)
+    for i in range(n):
+        nb = th[max(0, i - 2):i + 3]
+        keep[i] = abs(th[i] - np.median(nb)) <= limit_deg
+    return keep
 
 
 def simulate_cases(run: RunData, names, values) -> dict[str, np.ndarray]:
@@ -96,15 +124,24 @@ def simulate_cases(run: RunData, names, values) -> dict[str, np.ndarray]:
     the first track time)."""
     values = np.atleast_2d(np.asarray(values, float))
     k = values.shape[0]
-    co = {n: values[:, j] for j, n in enumerate(names)}
-    res = simulate_batch(run.body, [run.entry] * k, t_end_s=run.t_end_s, dt_s=run.dt_s,
-                         hydro=run.hydro, sensor_from_tail_m=run.sensor_from_tail_m,
-                         coefficients=co)
-    ts = res.t_s
+    # up to the last track time only (whole steps; the records before it are the same)
+    t_end = min(run.t_end_s, math.ceil(float(run.t_s[-1]) / run.dt_s + 1e-9) * run.dt_s + run.dt_s)
+    if k >= BATCH_FROM:
+        co = {n: values[:, j] for j, n in enumerate(names)}
+        res = simulate_batch(run.body, [run.entry] * k, t_end_s=t_end, dt_s=run.dt_s,
+                             hydro=run.hydro, sensor_from_tail_m=run.sensor_from_tail_m,
+                             coefficients=co)
+        ts, cols = res.t_s, res.columns
+    else:       # a few cases: the single-case loop (the same numbers, less overhead)
+        sims = [simulate(run.body, run.entry, t_end_s=t_end, dt_s=run.dt_s,
+                         hydro=with_coefficients(run.hydro, dict(zip(names, row))),
+                         sensor_from_tail_m=run.sensor_from_tail_m) for row in values]
+        ts = sims[0]["t_s"]
+        cols = {c: np.stack([s[c] for s in sims]) for c in ("theta_deg", "x_m", "y_m")}
     out = {}
     for key, col, scale in (("slope_deg", "theta_deg", 1.0), ("dx_mm", "x_m", 1e3),
                             ("dy_mm", "y_m", 1e3)):
-        c = res.columns[col]
+        c = cols[col]
         v = np.stack([np.interp(run.t_s, ts, c[i]) for i in range(k)]) * scale
         out[key] = v if key == "slope_deg" else v - v[:, :1]
     return out

@@ -281,16 +281,23 @@ def verdict_text(comp: dict) -> tuple[str, str]:
     return f"FAIL: {n_fail} of {len(checks)} tolerance checks outside the run's [tolerances]", "fail"
 
 
-def model_used(config_text: str) -> str:
+def model_used(config_text: str, coefficients: dict | None = None) -> str:
     """The assumption line naming the model a run used, from its run.toml text
-    (already validated by the stages; the defaults of [simulation] otherwise)."""
+    (already validated by the stages; the defaults of [simulation] otherwise) and
+    the named coefficients of its [model] coefficients (provenance)."""
     try:
         sim = tomllib.loads(config_text).get("simulation") or {}
     except tomllib.TOMLDecodeError:
         sim = {}
-    return (f"Model used for this run: {sim.get('wetted', 'geometric')} wetted length, "
+    line = (f"Model used for this run: {sim.get('wetted', 'geometric')} wetted length, "
             f"{sim.get('entry_model', 'geometric')} entry model, base term "
             f"{'on' if sim.get('base_term', False) else 'off'}.")
+    if coefficients:
+        vals = coefficients.get("values") or {}
+        used = ", ".join(f"{k} = {v:.4g}" for k, v in vals.items()) or "none identifiable"
+        line += (f" Named coefficients fitted on runs ({coefficients.get('file', '')}, "
+                 f"[model] coefficients): {used}; the others at their defaults.")
+    return line
 
 
 def render_html(ctx: dict, figs: dict) -> str:
@@ -310,7 +317,8 @@ def render_html(ctx: dict, figs: dict) -> str:
         check_rows=check_rows(comp),
         not_evaluated=(comp.get("verdict") or {}).get("not_evaluated") or [],
         mc=comp.get("mc") or {}, vv20_rows=vv20_rows(comp),
-        assumptions=[model_used(prov.get("config_text", "")), *ctx["assumptions"]],
+        assumptions=[model_used(prov.get("config_text", ""), prov.get("model_coefficients")),
+                     *ctx["assumptions"]],
         provenance=prov,
         provenance_rows=[[i["file"], (i["sha256"], "mono"), str(i["bytes"])]
                          for i in prov["inputs"]],

@@ -198,6 +198,8 @@ def run_inputs(cfg: RunConfig) -> dict[str, Path]:
         files["reference.table"] = cfg.reference.table
     if cfg.vehicle.shape_csv is not None:
         files["vehicle.shape_csv"] = cfg.vehicle.shape_csv
+    if cfg.model.coefficients is not None:
+        files["model.coefficients"] = cfg.model.coefficients
     files.update(truth_files(cfg))
     return files
 

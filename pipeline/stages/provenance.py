@@ -47,4 +47,9 @@ def write_provenance(cfg: RunConfig, paths: C.Paths, runner: Runner, opts) -> No
         "libraries": library_versions(),
         "options": {"mc": opts.mc, "seed": opts.seed, "cfc": opts.cfc},
     }
+    if cfg.model.coefficients is not None:       # [model] coefficients: the values used
+        from pipeline.adapter import run_coefficients
+
+        prov["model_coefficients"] = {"file": C.rel_to_run(cfg, cfg.model.coefficients),
+                                      "values": run_coefficients(cfg)}
     write_json(paths.p(C.PROVENANCE), clean_json(prov))

@@ -67,6 +67,8 @@ def sim_inputs(cfg: RunConfig, paths: C.Paths) -> dict:
     out = {"entry_state": paths.p(C.ENTRY_STATE)}
     if cfg.vehicle.shape_csv is not None:
         out["shape"] = cfg.vehicle.shape_csv
+    if cfg.model.coefficients is not None:
+        out["coefficients"] = cfg.model.coefficients
     return out
 
 

@@ -23,9 +23,9 @@ STAGE_MODULES = (track, entry_state, accel, simulate, monte_carlo, compare, fram
 # The run-folder file (label of :func:`catalog.run_inputs`) -> the stage that needs it
 NEEDED_BY = {"video.onshore": "track_onshore", "video.underwater": "track_underwater",
              "accelerometer": "accel", "reference.table": "compare",
-             "vehicle.shape_csv": "simulate"}
+             "vehicle.shape_csv": "simulate", "model.coefficients": "simulate"}
 WHAT = {"video.onshore": "[camera.onshore] video", "video.underwater": "[camera.underwater] video",
-        "accelerometer": "[accelerometer] mcap"}
+        "accelerometer": "[accelerometer] mcap", "model.coefficients": "[model] coefficients"}
 
 
 @dataclass
