@@ -35,9 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-UNIDENTIFIED_STD = 0.2    # std of the multiplier along a direction above which it is not known
+UNIDENTIFIED_STD = 0.1    # std of the multiplier along a direction above which it is not known
 TAKES_PART = 0.2          # |component| of a coefficient in such a direction that makes it unknown
-FLAT_ALONE = 0.95         # ... and the component above which the direction is its own (flat)
 LOCKSTEP_ITERATIONS = 8
 
 
@@ -89,10 +88,13 @@ def fit(evaluate, n_runs: int, x0, lower, upper) -> Fit:
                str(res.message), [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])])
 
 
-def uncertainty(jac: np.ndarray, r: np.ndarray, x: np.ndarray, names) -> dict:
+def uncertainty(jac: np.ndarray, r: np.ndarray, x: np.ndarray, names, lower=None,
+                upper=None) -> dict:
     """Standard errors, correlations, 95 % intervals and identifiability at the optimum.
 
-    jac (m, p), r (m,) : weighted residuals and their Jacobian; x (p,) the estimate.
+    jac (m, p), r (m,) : weighted residuals and their Jacobian; x (p,) the estimate;
+    lower, upper : the bounds of the fit: an estimate on a bound is not identified
+    (the data push it out of its range, and no interval from the Jacobian holds there).
     Returns {"chi2", "dof", "s2", "cov" (p, p; inf where unknown), "std" (p,),
     "ci95" (p, 2), "corr", "singular_values", "condition", "identifiable" (p,),
     "reason" (p,)}.
@@ -121,12 +123,19 @@ def uncertainty(jac: np.ndarray, r: np.ndarray, x: np.ndarray, names) -> dict:
         identifiable.append(False)
         j = max(part, key=lambda q: abs(vt[q, k]))
         others = [names[q] for q in range(p) if q != k and abs(vt[j, q]) > TAKES_PART]
-        if abs(vt[j, k]) > FLAT_ALONE or not others:
+        if not others:
             reason.append(f"flat: the runs do not constrain it (std {_fmt(dir_std[j])} of "
                           f"the default along its direction)")
         else:
             reason.append(f"degenerate with {', '.join(others)} (std {_fmt(dir_std[j])} of the "
                           f"default along their combination)")
+    for k in range(p):
+        for bound, side in ((lower, "lower"), (upper, "upper")):
+            if identifiable[k] and bound is not None and np.isclose(x[k], bound[k], rtol=1e-6,
+                                                                     atol=1e-9):
+                identifiable[k] = False
+                reason[k] = (f"at the {side} bound of its range: the runs push it out of it "
+                             f"(a degenerate or mis-specified direction)")
     var = np.diag(cov).copy()
     for k in range(p):
         if any(weak[j] and abs(vt[j, k]) > TAKES_PART and tiny[j] for j in range(sv.size)):

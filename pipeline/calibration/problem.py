@@ -165,12 +165,14 @@ def residuals_and_jacobian(run: RunData, names, xs) -> tuple[np.ndarray, np.ndar
     xs = np.atleast_2d(np.asarray(xs, float))
     k, p = xs.shape
     d = defaults_of(names)
+    hi = np.array([coefficient(n).bounds[1] for n in names]) / d
+    step = np.where(xs + FD_STEP > hi, -FD_STEP, FD_STEP)    # backwards at an upper bound
     pts = np.repeat(xs[:, None, :], p + 1, axis=1)          # (K, p + 1, p)
     for j in range(p):
-        pts[:, j + 1, j] += FD_STEP
+        pts[:, j + 1, j] += step[:, j]
     r = weighted_residuals(run, simulate_cases(run, names, (pts * d).reshape(-1, p)))
     r = r.reshape(k, p + 1, -1)
-    jac = (r[:, 1:, :] - r[:, :1, :]) / FD_STEP              # (K, p, m)
+    jac = (r[:, 1:, :] - r[:, :1, :]) / step[:, :, None]     # (K, p, m)
     return r[:, 0, :], np.transpose(jac, (0, 2, 1))
 
 

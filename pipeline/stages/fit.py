@@ -76,10 +76,14 @@ def run_data_task(run_dir: str, root: str) -> dict:
 
 
 def evaluate_task(run: P.RunData, names: list, xs, jac: bool):
-    """One run at K multiplier vectors: (residuals (K, m), Jacobian (K, m, p) or None)."""
-    if jac:
-        return P.residuals_and_jacobian(run, names, xs)
-    return P.residuals_only(run, names, xs), None
+    """One run at K multiplier vectors: (residuals (K, m), Jacobian (K, m, p) or None);
+    a failed simulation comes back as ModelError naming the run (one line)."""
+    try:
+        if jac:
+            return P.residuals_and_jacobian(run, names, xs)
+        return P.residuals_only(run, names, xs), None
+    except (ValueError, ModelError) as exc:
+        raise ModelError(f"{run.name}: simulation failed ({str(exc).splitlines()[0]})") from None
 
 
 def errors_task(run: P.RunData, names: list, xs) -> list:
@@ -142,11 +146,8 @@ def run_fit(client, runs: list[P.RunData], names: list[str], holdout: str = "loo
     lo, hi = _bounds(names)
     p = len(names)
     x0 = np.ones(p)
-    try:
-        f = E.fit(evaluate, n, x0, lo, hi)
-    except ModelError as exc:
-        raise ModelError(f"fit: a simulation failed ({exc})") from None
-    u = E.uncertainty(f.jac, f.r, f.x, names)
+    f = E.fit(evaluate, n, x0, lo, hi)
+    u = E.uncertainty(f.jac, f.r, f.x, names, lo, hi)
     start = [(f.r[None, a:b], f.jac[None, a:b]) for a, b in f.run_slices]
     boot = E.bootstrap(evaluate, n, f.x, lo, hi, n_boot, seed, start) if n_boot > 1 else None
     loo = E.leave_one_out(evaluate, n, f.x, lo, hi, start) if holdout == "loo" and n > 1 else None
