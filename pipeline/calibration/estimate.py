@@ -38,6 +38,7 @@ import numpy as np
 UNIDENTIFIED_STD = 0.1    # std of the multiplier along a direction above which it is not known
 TAKES_PART = 0.2          # |component| of a coefficient in such a direction that makes it unknown
 LOCKSTEP_ITERATIONS = 8
+STEP_TOL = 1e-5           # a refit whose next step moves no multiplier more than this has converged
 
 
 @dataclass
@@ -160,8 +161,8 @@ def lockstep_fits(evaluate, n_runs: int, weights: np.ndarray, x_start: np.ndarra
                   lower, upper, start_evals=None, iterations: int = LOCKSTEP_ITERATIONS):
     """K weighted refits at once: minimise sum_i w_ki |r_i(x_k)|^2 for each row k of
     ``weights`` (K, n_runs), from ``x_start`` (p,), by damped Gauss-Newton steps
-    within [lower, upper]; each iteration is one evaluation of every run at the K
-    current points. ``start_evals`` (evaluate's answer at x_start, one point)
+    within [lower, upper]; each iteration is one evaluation of every run at the
+    refits still moving. ``start_evals`` (evaluate's answer at x_start, one point)
     saves the first evaluation. Returns (x (K, p), cost (K,), converged (K,))."""
     w = np.asarray(weights, float)
     k = w.shape[0]
@@ -176,34 +177,39 @@ def lockstep_fits(evaluate, n_runs: int, weights: np.ndarray, x_start: np.ndarra
     h_best = np.zeros((k, p, p))
     mu = np.full(k, 1e-4)
     converged = np.zeros(k, bool)
+    active = np.arange(k)                       # the refits evaluated at this iteration
     lo, hi = np.asarray(lower, float), np.asarray(upper, float)
     for it in range(iterations + 1):
-        cost = np.zeros(k)
-        g = np.zeros((k, p))
-        h = np.zeros((k, p, p))
+        wa = w[active]
+        cost = np.zeros(active.size)
+        g = np.zeros((active.size, p))
+        h = np.zeros((active.size, p, p))
         for i, (r, jac) in enumerate(evals):
-            cost += w[:, i] * np.einsum("km,km->k", r, r)
-            g += w[:, i, None] * np.einsum("kmp,km->kp", jac, r)
-            h += w[:, i, None, None] * np.einsum("kmp,kmq->kpq", jac, jac)
-        better = cost < best_cost
-        small = better & (best_cost - cost <= 1e-9 * np.maximum(cost, 1e-300))
-        converged |= small
-        best_x[better] = x[better]
-        best_cost[better] = cost[better]
-        g_best[better] = g[better]
-        h_best[better] = h[better]
-        mu = np.where(better, mu / 3.0, mu * 4.0)
-        if it == iterations or converged.all():
+            cost += wa[:, i] * np.einsum("km,km->k", r, r)
+            g += wa[:, i, None] * np.einsum("kmp,km->kp", jac, r)
+            h += wa[:, i, None, None] * np.einsum("kmp,kmq->kpq", jac, jac)
+        better = cost < best_cost[active]
+        idx = active[better]
+        converged[active[better & (best_cost[active] - cost
+                                   <= 1e-9 * np.maximum(cost, 1e-300))]] = True
+        best_x[idx] = x[idx]
+        best_cost[idx] = cost[better]
+        g_best[idx] = g[better]
+        h_best[idx] = h[better]
+        mu[active] = np.where(better, mu[active] / 3.0, mu[active] * 4.0)
+        if it == iterations:
             break
         step = np.zeros((k, p))
-        for q in range(k):
+        for q in np.nonzero(~converged)[0]:
             hq = h_best[q]
             damp = mu[q] * np.diag(np.diag(hq) + 1e-12 * (np.trace(hq) / p + 1e-300))
             step[q] = -np.linalg.lstsq(hq + damp, g_best[q], rcond=None)[0]
         x = np.clip(best_x + step, lo, hi)
-        moved = np.max(np.abs(x - best_x), axis=1) > 1e-8
-        converged |= ~moved
-        evals = evaluate([x] * n_runs, True)
+        converged |= np.max(np.abs(x - best_x), axis=1) <= STEP_TOL   # nowhere left to go
+        active = np.nonzero(~converged)[0]
+        if active.size == 0:
+            break
+        evals = evaluate([x[active]] * n_runs, True)
     return best_x, best_cost, converged
 
 
@@ -214,10 +220,14 @@ def bootstrap(evaluate, n_runs: int, x_hat, lower, upper, n_boot: int, seed: int
     rng = np.random.default_rng(seed)
     counts = np.stack([np.bincount(rng.integers(0, n_runs, n_runs), minlength=n_runs)
                        for _ in range(n_boot)]).astype(float)
-    xs, _, conv = lockstep_fits(evaluate, n_runs, counts, x_hat, lower, upper, start_evals)
+    # a resample drawn twice is one refit (few runs give few distinct resamples)
+    uniq, inverse = np.unique(counts, axis=0, return_inverse=True)
+    xu, _, cu = lockstep_fits(evaluate, n_runs, uniq, x_hat, lower, upper, start_evals)
+    inverse = np.asarray(inverse).reshape(-1)
+    xs, conv = xu[inverse], cu[inverse]
     return {"x": xs, "std": np.std(xs, axis=0, ddof=1) if n_boot > 1 else np.zeros(len(x_hat)),
             "ci95": np.percentile(xs, [2.5, 97.5], axis=0).T, "converged": int(conv.sum()),
-            "n": int(n_boot)}
+            "n": int(n_boot), "distinct": int(uniq.shape[0])}
 
 
 def leave_one_out(evaluate, n_runs: int, x_hat, lower, upper, start_evals=None) -> dict:
