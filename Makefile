@@ -15,7 +15,7 @@ CAMPAIGN_RUNS := paper-s1 steep-s0 steep-s1 shallow-s0 murky-s0 bright-s0
 CAMPAIGN_DIRS := $(addprefix data/campaign/,$(CAMPAIGN_RUNS))
 WORKERS ?=
 
-.PHONY: setup test validate bench sweep optimize campaign clean
+.PHONY: setup test validate bench sweep optimize campaign fit clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -50,6 +50,12 @@ data/campaign/%/run.toml: | $(STAMP)
 
 campaign: $(STAMP) $(addsuffix /run.toml,$(CAMPAIGN_DIRS))
 	$(WE) campaign $(CAMPAIGN_DIRS) --out reports/campaign $(if $(WORKERS),--workers $(WORKERS))
+
+# The model's named coefficients fitted on the same six runs (docs/campaign.md, Calibration).
+FIT_PARAMS ?= crossflow_cd,axial_cd,added_mass_scale
+
+fit: $(STAMP) $(addsuffix /run.toml,$(CAMPAIGN_DIRS))
+	$(WE) fit $(CAMPAIGN_DIRS) --params $(FIT_PARAMS) --out reports/fit $(if $(WORKERS),--workers $(WORKERS))
 
 clean:
 	rm -rf data/processed reports/*/

@@ -142,3 +142,17 @@ def test_validate_uses_the_fitted_values_and_says_so(recovery, tmp_path):
     a = pd.read_csv(root / "data/processed/fitted/sim.csv")
     b = pd.read_csv(tmp_path / "root2/data/processed/fitted/sim.csv")
     assert np.max(np.abs(a["theta_deg"] - b["theta_deg"])) > 0.1
+
+
+def test_model_coefficients_that_are_not_a_fit_are_one_line(tmp_path, capsys):
+    run = make_run(tmp_path, name="badfit")
+    text = (run / "run.toml").read_text()
+    (run / "run.toml").write_text(text + '\n[model]\ncoefficients = "fit.json"\n')
+    assert main(["validate", str(run), "--root", str(tmp_path), "--mc", "0", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "fit.json" in err and "[model] coefficients" in err
+    (run / "fit.json").write_text('{"coefficients": {"crossflow_cd": {"identifiable": true, '
+                                  '"value": -1}}}')
+    assert main(["validate", str(run), "--root", str(tmp_path), "--mc", "0", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "fit.json" in err and "crossflow_cd must be in" in err
