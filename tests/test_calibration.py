@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.optimize import lsq_linear
 
 from pipeline.calibration import estimate as E
 
@@ -107,9 +108,10 @@ def test_leave_one_out_is_the_refit_without_the_run():
         a = np.concatenate([r[0] for k, r in enumerate(runs) if k != i])
         y = np.concatenate([r[1] for k, r in enumerate(runs) if k != i])
         beta = np.linalg.lstsq(a, y, rcond=None)[0]          # oracle: the refit without run i
-        assert loo["x"][i] == pytest.approx(beta, abs=1e-6)
-        pred = (runs[i][0] @ beta - runs[i][1]) / SIGMA
-        assert loo["residuals"][i] == pytest.approx(pred, abs=1e-5)
+        # within the refits' convergence tolerance (their last step moved less than it)
+        assert loo["x"][i] == pytest.approx(beta, abs=E.STEP_TOL)
+        pred = (runs[i][0] @ loo["x"][i] - runs[i][1]) / SIGMA
+        assert loo["residuals"][i] == pytest.approx(pred, abs=1e-9)
 
 
 def test_bootstrap_spread_matches_the_jacobian_errors():
@@ -122,3 +124,20 @@ def test_bootstrap_spread_matches_the_jacobian_errors():
     assert b["converged"] == 300
     assert b["std"] == pytest.approx(u["std"], rel=0.3)
     assert np.all(b["ci95"][:, 0] < f.x) and np.all(f.x < b["ci95"][:, 1])
+
+
+def test_leave_one_out_moves_along_a_bound():
+    # the full fit sits on the upper bound of b; the refits without one run move along it
+    # or off it (oracle: scipy's bounded linear least squares, lsq_linear)
+    runs = _linear_runs(seed=4, n_runs=3, truth=(1.3, 0.9))
+    ev = _evaluator(runs, _linear)
+    lo, hi = [0.0, 0.0], [5.0, 0.5]
+    f = E.fit(ev, 3, [1.0, 0.2], lo, hi)
+    assert f.x[1] == pytest.approx(0.5)
+    loo = E.leave_one_out(ev, 3, f.x, lo, hi)
+    for i in range(3):
+        a = np.concatenate([r[0] for k, r in enumerate(runs) if k != i])
+        y = np.concatenate([r[1] for k, r in enumerate(runs) if k != i])
+        oracle = lsq_linear(a, y, bounds=(lo, hi), tol=1e-12).x
+        assert loo["x"][i] == pytest.approx(oracle, abs=E.STEP_TOL)
+        assert abs(loo["x"][i][0] - f.x[0]) > 1e-3        # it did move

@@ -201,9 +201,31 @@ def lockstep_fits(evaluate, n_runs: int, weights: np.ndarray, x_start: np.ndarra
             break
         step = np.zeros((k, p))
         for q in np.nonzero(~converged)[0]:
-            hq = h_best[q]
-            damp = mu[q] * np.diag(np.diag(hq) + 1e-12 * (np.trace(hq) / p + 1e-300))
-            step[q] = -np.linalg.lstsq(hq + damp, g_best[q], rcond=None)[0]
+            # a multiplier on a bound that the descent pushes outwards stays there; the
+            # step is solved for the others (a projected Gauss-Newton step)
+            gq, bx = g_best[q], best_x[q]
+            at_lo = bx <= lo + 1e-9 * (1.0 + np.abs(lo))
+            at_hi = bx >= hi - 1e-9 * (1.0 + np.abs(hi))
+            free = ~((at_lo & (gq > 0)) | (at_hi & (gq < 0)))
+            target = bx.copy()
+            for _ in range(p):        # a multiplier the step takes past a bound is set on it
+                if not free.any():
+                    break
+                fixed = ~free
+                hq = h_best[q]
+                # the model's gradient at the fixed values: g + H (target - bx) on the free ones
+                rhs = gq[free] + hq[np.ix_(free, fixed)] @ (target[fixed] - bx[fixed])
+                hf = hq[np.ix_(free, free)]
+                damp = mu[q] * np.diag(np.diag(hf) + 1e-12 * (np.trace(hf) / p + 1e-300))
+                trial = target.copy()
+                trial[free] = bx[free] - np.linalg.lstsq(hf + damp, rhs, rcond=None)[0]
+                out = free & ((trial < lo) | (trial > hi))
+                if not out.any():
+                    target = trial
+                    break
+                target[out] = np.clip(trial[out], lo[out], hi[out])
+                free &= ~out
+            step[q] = target - bx
         x = np.clip(best_x + step, lo, hi)
         converged |= np.max(np.abs(x - best_x), axis=1) <= STEP_TOL   # nowhere left to go
         active = np.nonzero(~converged)[0]
