@@ -13,7 +13,7 @@ PKG = Path(__file__).resolve().parents[1] / "pipeline"
 
 # The numerics: arrays and plain values in and out, no files, no command line.
 NUMERICS = ("pipeline.model", "pipeline.kinematics", "pipeline.sensors", "pipeline.compare",
-            "pipeline.uncertainty", "pipeline.cfc", "pipeline.onset")
+            "pipeline.uncertainty", "pipeline.cfc", "pipeline.onset", "pipeline.calibration")
 # Parts that read or write files (the run configuration included).
 FILE_IO = ("pipeline.ioutil", "pipeline.tables", "pipeline.config", "pipeline.adapter",
            "pipeline.stages", "pipeline.commands", "pipeline.cli", "pipeline.studies",
@@ -86,7 +86,7 @@ RULES = {
     "numerics without file I/O": (list(NUMERICS), list(FILE_IO)),
     "library below the commands": (
         ["pipeline.model", "pipeline.kinematics", "pipeline.sensors", "pipeline.compare",
-         "pipeline.uncertainty", "pipeline.config", "pipeline.adapter", "pipeline.tables",
+         "pipeline.uncertainty", "pipeline.calibration", "pipeline.config", "pipeline.adapter", "pipeline.tables",
          "pipeline.ioutil", "pipeline.stages", "pipeline.studies", "pipeline.studies_report",
          "pipeline.report", "pipeline.vision", "pipeline.synth"],
         ["pipeline.commands", "pipeline.cli"]),

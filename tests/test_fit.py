@@ -121,6 +121,10 @@ def test_bad_input_is_one_line(tmp_path, capsys):
     assert not out.exists()
     assert main(["fit", str(run), "--out", str(out)]) == 2
     assert "--params" in capsys.readouterr().err
+    assert main(["synth", str(tmp_path / "s"), "--physics-truth", "drag=1.0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "--physics-truth" in err and "unknown model coefficient" in err
+    assert not (tmp_path / "s").exists()
 
 
 def test_validate_uses_the_fitted_values_and_says_so(recovery, tmp_path):

@@ -5,7 +5,9 @@ needs of a run, as plain values: the body, the model choices, the run's
 measured entry state, and the track's samples as the comparison stage aligns
 them (:func:`pipeline.compare.compare_trajectory`: data times minus the
 measured entry moment ``t_in_s``; slope; CG displacements from the first
-sample, the data's X mapped onto the travel).
+sample, the data's X mapped onto the travel). Slopes are taken on the branch
+(mod 360 deg) of the run's median slope, and a sample more than
+``SLOPE_JUMP_DEG`` from its neighbours (nose and tail swapped) is dropped.
 
 The residuals are the comparison's own quantities at the track times, each
 divided by its uncertainty (:func:`weighted_residuals`):

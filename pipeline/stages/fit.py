@@ -196,25 +196,3 @@ def run_fit(client, runs: list[P.RunData], names: list[str], holdout: str = "loo
                    "time (the comparison's u_D), floored at "
                    f"{P.SIGMA_FLOOR_DEG:g} deg / {P.SIGMA_FLOOR_MM:g} mm",
     }
-
-
-def fitted_values(doc: dict, where: str) -> dict[str, float]:
-    """The identifiable coefficients of a fit.json document: {name: value}
-    (InputError naming ``where`` when it is not one)."""
-    coefs = doc.get("coefficients") if isinstance(doc, dict) else None
-    if not isinstance(coefs, dict):
-        raise InputError(f"{where}: not a fit result (no 'coefficients' object)")
-    out = {}
-    for name, c in coefs.items():
-        try:
-            coefficient(name)
-        except ValueError as exc:
-            raise InputError(f"{where}: {exc}") from None
-        if not isinstance(c, dict) or "identifiable" not in c:
-            raise InputError(f"{where}: coefficient {name} lacks 'identifiable'")
-        if c["identifiable"]:
-            try:
-                out[name] = coefficient(name).check(c.get("value"))
-            except ValueError as exc:
-                raise InputError(f"{where}: {exc}") from None
-    return out
