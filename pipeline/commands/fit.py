@@ -75,7 +75,10 @@ def run(args) -> int:
         seen[n] = d
     root = (args.root or Path.cwd()).resolve()
     from pipeline.parallel import open_client
-    from pipeline.stages.fit import check_names, gather_runs, run_fit
+    from pipeline.stages.fit import check_names, check_run, gather_runs, run_fit
+
+    for d in args.run_dirs:
+        check_run(d)
 
     with open_client(args.workers, args.scheduler) as client:
         how = (f"scheduler {args.scheduler}" if args.scheduler else

@@ -28,6 +28,17 @@ DEFAULT_BOOTSTRAP = 100
 DEFAULT_BOOTSTRAP_SEED = 20240607
 
 
+def check_run(run_dir) -> None:
+    """A run folder the fit can use: a valid run.toml with an under-water camera
+    (InputError, one line naming the file), checked before any task starts."""
+    from pipeline.config import load_run
+
+    cfg = load_run(run_dir)
+    if "underwater" not in cfg.cameras:
+        raise InputError(f"{cfg.path}: no under-water track to fit ([camera.underwater] "
+                         f"missing)")
+
+
 def run_data(run_dir, root, quiet: bool = True) -> P.RunData:
     """Run the stages up to the measured track and entry state of one run (its cache)
     and return what the fit needs of it. InputError (one line, naming the file) when
