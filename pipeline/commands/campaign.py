@@ -21,7 +21,8 @@ from pathlib import Path
 
 from pipeline.campaign import campaign_summary, run_campaign
 from pipeline.parallel import open_client
-from pipeline.commands.tasks import add_task_options, check_workers
+from pipeline.commands.tasks import (add_task_options, check_run_names, check_workers,
+                                     cluster_description)
 from pipeline.errors import InputError
 from pipeline.ioutil import write_text
 from pipeline.stages import DEFAULT_MC, DEFAULT_SEED
@@ -47,17 +48,10 @@ def run(args) -> int:
     if args.mc < 0 or args.mc == 1:
         raise InputError(f"--mc must be 0 (off) or at least 2, got {args.mc}")
     check_workers(args)
-    names = {}
-    for d in args.run_dirs:
-        n = Path(d).resolve().name
-        if n in names:
-            raise InputError(f"{d}: two runs named '{n}' ({names[n]} too): their processed "
-                             f"folders would clash")
-        names[n] = d
+    check_run_names(args.run_dirs)
     root = (args.root or Path.cwd()).resolve()
     with open_client(args.workers, args.scheduler) as client:
-        how = (f"scheduler {args.scheduler}" if args.scheduler else
-               f"LocalCluster, {len(client.scheduler_info()['workers'])} worker processes")
+        how = cluster_description(args, client)
         outcomes = run_campaign(client, args.run_dirs, root, args.mc, args.seed, args.force,
                                 quiet=args.quiet)
     from pipeline.campaign.report import write_campaign_report  # matplotlib: when it writes

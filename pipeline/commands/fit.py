@@ -20,7 +20,8 @@ import argparse
 import json
 from pathlib import Path
 
-from pipeline.commands.tasks import add_task_options, check_workers
+from pipeline.commands.tasks import (add_task_options, check_run_names, check_workers,
+                                     cluster_description)
 from pipeline.errors import InputError
 
 
@@ -64,15 +65,7 @@ def run(args) -> int:
     if n_boot < 0 or n_boot == 1:
         raise InputError(f"--bootstrap must be 0 (off) or at least 2, got {n_boot}")
     seed = DEFAULT_BOOTSTRAP_SEED if args.seed is None else args.seed
-    seen = {}
-    for d in args.run_dirs:
-        if not (Path(d) / "run.toml").is_file():
-            raise InputError(f"{d}: not a run folder (no run.toml)")
-        n = Path(d).resolve().name
-        if n in seen:
-            raise InputError(f"{d}: two runs named '{n}' ({seen[n]} too): their processed "
-                             f"folders would clash")
-        seen[n] = d
+    check_run_names(args.run_dirs)
     root = (args.root or Path.cwd()).resolve()
     from pipeline.parallel import open_client
     from pipeline.stages.fit import check_names, check_run, gather_runs, run_fit
@@ -81,8 +74,7 @@ def run(args) -> int:
         check_run(d)
 
     with open_client(args.workers, args.scheduler) as client:
-        how = (f"scheduler {args.scheduler}" if args.scheduler else
-               f"LocalCluster, {len(client.scheduler_info()['workers'])} worker processes")
+        how = cluster_description(args, client)
         runs = gather_runs(client, args.run_dirs, root)
         check_names(runs, names)
         doc = run_fit(client, runs, names, args.holdout, n_boot, seed)

@@ -28,3 +28,24 @@ def task_client(stack: contextlib.ExitStack, args, workers: bool = True):
     if n is None and args.scheduler is None:
         return None
     return stack.enter_context(open_client(n, args.scheduler))
+
+
+def check_run_names(run_dirs) -> None:
+    """Run folders of one command must have distinct names: each keeps its processed
+    folder under ROOT/data/processed/<name>/."""
+    from pathlib import Path
+
+    names = {}
+    for d in run_dirs:
+        n = Path(d).resolve().name
+        if n in names:
+            raise InputError(f"{d}: two runs named '{n}' ({names[n]} too): their processed "
+                             f"folders would clash")
+        names[n] = d
+
+
+def cluster_description(args, client) -> str:
+    """Where the tasks ran, for the outputs: the scheduler, or the LocalCluster's size."""
+    if args.scheduler:
+        return f"scheduler {args.scheduler}"
+    return f"LocalCluster, {len(client.scheduler_info()['workers'])} worker processes"

@@ -30,11 +30,11 @@ def _coef_rows(doc: dict) -> tuple[list, list, list]:
         if not c["identifiable"]:
             unknown.append([name, c["reason"], _f(c["estimate_if_forced"])])
         ci = c["ci95"]
-        row = [name, _f(c["default"]), _f(c["value"]), _f(c["std"]),
-               "-" if ci is None else f"[{_f(ci[0])}, {_f(ci[1])}]"]
+        row = [name, _f(c["default"], 4), _f(c["value"], 4), _f(c["std"]),
+               "-" if ci is None else f"[{_f(ci[0], 4)}, {_f(ci[1], 4)}]"]
         if boot:
             b = c.get("bootstrap_ci95") or [None, None]
-            row += [_f(c.get("bootstrap_std")), f"[{_f(b[0])}, {_f(b[1])}]"]
+            row += [_f(c.get("bootstrap_std")), f"[{_f(b[0], 4)}, {_f(b[1], 4)}]"]
         rows.append(row)
     return header, rows, unknown
 
