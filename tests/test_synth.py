@@ -278,16 +278,24 @@ def test_underwater_frame_has_reflection_and_bubbles():
 
 
 def test_synth_does_not_use_the_simulator():
-    # validation against the project's own dynamics would be circular (issue 3)
+    # validation against the project's own dynamics would be circular (issue 3); the one
+    # exception is physics.py, the truth of `synth --physics-truth` (issue 18: a fit needs
+    # a truth made by the model), which the others import only inside a function
     pkg = Path(__file__).resolve().parents[1] / "pipeline" / "synth"
     for src in pkg.glob("*.py"):
+        if src.name == "physics.py":
+            continue
         tree = ast.parse(src.read_text())
+        top = {id(n) for n in tree.body}
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom) and node.module:
                 mod = node.module
             elif isinstance(node, ast.Import):
                 mod = node.names[0].name
             else:
+                continue
+            if mod == "pipeline.synth.physics":
+                assert id(node) not in top, f"{src.name} imports physics at module level"
                 continue
             if mod.startswith("pipeline.model") or mod.startswith("pipeline.simulat"):
                 assert mod == "pipeline.model.geometry", f"{src.name} imports {mod}"

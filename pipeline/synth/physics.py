@@ -5,7 +5,10 @@ equation of motion, so nothing in them can be recovered by a model fit. This
 one does: the water-entry model (:func:`pipeline.model.simulate`) with named
 coefficients set to given values (:mod:`pipeline.model.named`), from the
 scenario's exact entry state, with the surface at Y = 0 and the nose tip at
-the origin at t = 0. The simulated CG path and slope, on the integrator's
+the origin at t = 0. The one module of the synthetic runs that uses the
+simulator: every other truth is kinematic, so that a validation against them
+is not circular; this one exists so that a fit has something to recover. The
+simulated CG path and slope, on the integrator's
 0.1 ms grid, are interpolated by quintic splines (the form of every Truth),
 so the rendered footage, the per-frame truth and the accelerometer log all
 follow the model.
@@ -33,14 +36,20 @@ def physics_hydro(coefficients: dict[str, float]) -> HydroModel:
     return with_coefficients(base, coefficients)
 
 
-def physics_truth(entry: EntryState, body: Body, coefficients: dict[str, float],
-                  t_end_s: float = PHYSICS_T_END_S, dt_s: float = PHYSICS_DT_S) -> Truth:
+def physics_truth(entry: EntryState, shape, mass_kg: float, cg_from_tail_m: float,
+                  pitch_inertia_kgm2: float, density_kgm3: float, g_ms2: float,
+                  coefficients: dict[str, float], t_end_s: float = PHYSICS_T_END_S,
+                  dt_s: float = PHYSICS_DT_S) -> Truth:
     """Truth of the model with ``coefficients`` from ``entry`` (synthetic entry state:
-    vx, vy downward [m/s], omega [deg/s], theta [deg]) for ``body``.
+    vx, vy downward [m/s], omega [deg/s], theta [deg]) for the scenario's body
+    (shape, mass [kg], CG [m from the tail], pitch inertia [kg m^2]) in water
+    of density [kg/m^3] under gravity [m/s^2].
 
     t <= 0 stays the exact ballistic flight of :class:`Truth`; t >= 0 is the
     simulation, which starts from that flight's state at the entry.
     """
+    body = Body(shape.length_m, mass_kg, cg_from_tail_m, pitch_inertia_kgm2, shape,
+                density_kgm3, g_ms2)
     d = body.length_m - body.cg_from_tail_m
     th = math.radians(entry.theta_deg)
     start = ModelEntry(entry.vx_ms, entry.vy_ms, th, math.radians(entry.omega_degs),

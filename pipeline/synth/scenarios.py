@@ -306,12 +306,11 @@ def make_scenario(name: str, seed: int = 0, scale: float = 1.0,
         truth = decelerating_path(entry, length, cg, g, **kw)
         desc = f"Synthetic run, scenario {name}: {SCENARIOS[name]}. Not a recording."
     options = dict(scale=scale, onshore_s=onshore_s, underwater_s=underwater_s)
-    if physics_truth:
-        from pipeline.model import Body
+    if physics_truth:      # the model's own truth: only on request (synth --physics-truth)
         from pipeline.synth.physics import physics_truth as model_truth
 
-        body = Body(length, mass, cg, inertia, Shape.paper(length), 1000.0, g)
-        truth = model_truth(entry, body, dict(physics_truth))
+        truth = model_truth(entry, Shape.paper(length), mass, cg, inertia, 1000.0, g,
+                            dict(physics_truth))
         options["physics_truth"] = {k: float(v) for k, v in physics_truth.items()}
         desc += (" Under water the truth is the project's model with "
                  + ", ".join(f"{k} = {v:g}" for k, v in physics_truth.items()) + ".")
