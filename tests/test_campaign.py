@@ -129,3 +129,43 @@ def test_monte_carlo_and_sweep_as_tasks_give_the_same_bytes(tmp_path):
     assert (tmp_path / "s1/summary.csv").read_bytes() == (tmp_path / "s2/summary.csv").read_bytes()
     for p in sorted((tmp_path / "s1/cases").iterdir()):
         assert p.read_bytes() == (tmp_path / "s2/cases" / p.name).read_bytes()
+
+
+def test_tracking_tasks_give_what_one_validate_gives(tmp_path):
+    # a run with both cameras: its two tracking stages run as tasks of their own
+    # on 2 workers, the rest on their outcomes; oracle: `waterentry validate`
+    # alone, every processed file and the report byte for byte
+    from pipeline.synth.runfolder import write_run
+    from pipeline.synth.scenarios import make_scenario
+
+    run = tmp_path / "runs" / "paper-small"
+    write_run(run, make_scenario("paper", 0, scale=0.5, underwater_s=0.12))
+    alone, tasks = tmp_path / "alone", tmp_path / "tasks"
+    assert main(["validate", str(run), "--root", str(alone), "--mc", "8", "--quiet"]) == 0
+    argv = ["campaign", str(run), "--out", str(tmp_path / "out"), "--root", str(tasks),
+            "--workers", "2", "--mc", "8", "--quiet"]
+    assert main(argv) == 0
+    (o,) = json.loads((tmp_path / "out" / "campaign.json").read_text())["runs"]
+    assert o["error"] is None
+    assert o["ran"][:2] == ["track_onshore", "track_underwater"] and "report" in o["ran"]
+    for sub in ("data/processed/paper-small", "reports/paper-small"):
+        a, b = sorted((alone / sub).iterdir()), sorted((tasks / sub).iterdir())
+        assert [p.name for p in a] == [p.name for p in b]
+        for pa, pb in zip(a, b):
+            assert pa.read_bytes() == pb.read_bytes(), pa.name
+    # the manifest kept the tracking stages: a rerun does no work
+    assert main(argv) == 0
+    (o,) = json.loads((tmp_path / "out" / "campaign.json").read_text())["runs"]
+    assert o["ran"] == [] and o["cached"][:2] == ["track_onshore", "track_underwater"]
+
+
+def test_a_failing_tracking_task_is_the_runs_error(tmp_path):
+    from pipeline.campaign.runs import track_task, validate_task
+
+    runs, _ = _runs(tmp_path)
+    bad = {"error": "stage track_onshore: onshore.mp4: no frame decodes", "seconds": 0.5}
+    o = validate_task(str(runs[0]), str(tmp_path), 8, 1, tracked=[bad])
+    assert o["error"] == bad["error"] and o["ran"] == [] and o["seconds"] >= 0.5
+    # a camera-less run: its tracking task runs nothing and fails nothing
+    t = track_task(str(runs[0]), str(tmp_path), "onshore")
+    assert t["error"] is None and t["ran"] == [] and t["entries"] == {}

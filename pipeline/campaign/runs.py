@@ -73,9 +73,41 @@ def _history(sim, comp: dict) -> dict:
     return out
 
 
-def validate_task(run_dir: str, root: str, mc: int, seed: int, force: bool = False) -> dict:
+def _one_line(exc: BaseException) -> str:
+    """A task's failure as one line: an expected error's message, else the
+    exception and where it was raised."""
+    if isinstance(exc, WaterEntryError):
+        return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    last = traceback.extract_tb(exc.__traceback__)[-1]
+    return (f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''} "
+            f"({Path(last.filename).name}:{last.lineno})")
+
+
+def track_task(run_dir: str, root: str, camera: str, force: bool = False) -> dict:
+    """One camera's tracking stage of a run (its cache under ``root``), the run's
+    manifest left to :func:`validate_task`: the stage's handover
+    (:meth:`pipeline.stages.Runner.handover`) and ``seconds``; never raises: a
+    failure comes back as ``error``, one line."""
+    from pipeline.stages import Options, run_stages
+    from pipeline.stages.track import stage_name
+
+    t0 = time.perf_counter()
+    try:
+        out = run_stages(run_dir, {stage_name(camera)}, root=root,
+                         opts=Options(force=force, quiet=True))
+        out["error"] = None
+    except Exception as exc:  # noqa: BLE001 - one run's bug must not stop the others
+        out = {"error": _one_line(exc)}
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def validate_task(run_dir: str, root: str, mc: int, seed: int, force: bool = False,
+                  tracked=()) -> dict:
     """Validate one run (its own cache under ``root``) and summarise it; never raises:
-    a failure comes back as ``error``, one line."""
+    a failure comes back as ``error``, one line. ``tracked``: the outcomes of its
+    :func:`track_task` s (run before, elsewhere); their stages are recorded, not
+    rerun, and the first of their errors is the run's."""
     from pipeline.stages import Options, validate
     from pipeline.stages import catalog as C
 
@@ -83,39 +115,74 @@ def validate_task(run_dir: str, root: str, mc: int, seed: int, force: bool = Fal
     name = Path(run_dir).resolve().name
     out = RunOutcome(run=name, run_dir=str(run_dir))
     try:
-        res = validate(run_dir, root=root, opts=Options(mc=mc, seed=seed, force=force,
-                                                       quiet=True))
-        paths = C.Paths.for_run(Path(run_dir), Path(root))
-        comp = res.comparison
-        checks = (comp.get("verdict") or {}).get("checks", [])
-        out.passed = bool(res.passed)
-        out.n_checks = len(checks)
-        out.n_failed = sum(1 for c in checks if not c["passed"])
-        out.checks = [{k: c[k] for k in ("name", "value", "tolerance", "passed")} for c in checks]
-        out.entry = _entry(comp, C.read_entry_state(paths))
-        out.metrics = _metrics(comp)
-        out.history = _history(C.read_sim(paths.p(C.SIM)), comp)
-        out.report_html = str(res.html)
-        out.ran, out.cached = list(res.ran), list(res.cached)
-    except WaterEntryError as exc:
-        out.error = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        failed = [t["error"] for t in tracked if t["error"]]
+        if failed:
+            out.error = failed[0]
+        else:
+            res = validate(run_dir, root=root, opts=Options(mc=mc, seed=seed, force=force,
+                                                           quiet=True), done=tracked)
+            paths = C.Paths.for_run(Path(run_dir), Path(root))
+            comp = res.comparison
+            checks = (comp.get("verdict") or {}).get("checks", [])
+            out.passed = bool(res.passed)
+            out.n_checks = len(checks)
+            out.n_failed = sum(1 for c in checks if not c["passed"])
+            out.checks = [{k: c[k] for k in ("name", "value", "tolerance", "passed")}
+                          for c in checks]
+            out.entry = _entry(comp, C.read_entry_state(paths))
+            out.metrics = _metrics(comp)
+            out.history = _history(C.read_sim(paths.p(C.SIM)), comp)
+            out.report_html = str(res.html)
+            out.ran, out.cached = list(res.ran), list(res.cached)
     except Exception as exc:  # noqa: BLE001 - one run's bug must not stop the others
-        last = traceback.extract_tb(exc.__traceback__)[-1]
-        out.error = (f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''} "
-                     f"({Path(last.filename).name}:{last.lineno})")
-    out.seconds = time.perf_counter() - t0
+        out.error = _one_line(exc)
+    out.seconds = time.perf_counter() - t0 + sum(t["seconds"] for t in tracked)
     return out.to_dict()
+
+
+def plan(run_dirs) -> list[tuple[int, list[str]]]:
+    """The order to submit the runs in, longest first (by the pixels their tracking
+    measures; the other stages take about as long in every run), each with the
+    cameras whose tracking is a task of its own. A run whose run.toml does not
+    load gets no tracking task: its validation task reports the error."""
+    from pipeline.config import load_run
+    from pipeline.stages.catalog import CAMERAS
+    from pipeline.stages.track import sampled_pixels
+
+    out = []
+    for i, d in enumerate(run_dirs):
+        try:
+            cfg = load_run(d)
+        except WaterEntryError:
+            out.append((0, i, []))
+            continue
+        cams = [c for c in CAMERAS if c in cfg.cameras]
+        out.append((sum(sampled_pixels(cfg, c) for c in cams), i, cams))
+    out.sort(key=lambda x: -x[0])
+    return [(i, cams) for _, i, cams in out]
 
 
 def run_campaign(client, run_dirs, root, mc: int, seed: int, force: bool = False,
                  quiet: bool = True) -> list[dict]:
-    """Every run's validation as one task on ``client``; outcomes in the order given."""
+    """Every run's validation as tasks on ``client``: one per camera's tracking (they
+    need nothing of each other), then the rest of the run on their outcomes.
+    Longest runs first; outcomes in the order given."""
     from dask.distributed import as_completed
 
-    futures = [client.submit(validate_task, str(d), str(root), mc, seed, force, pure=False,
-                             key=f"validate-{Path(d).resolve().name}-{i}")
-               for i, d in enumerate(run_dirs)]
-    order = {f.key: i for i, f in enumerate(futures)}
+    futures = []
+    order = {}
+    for rank, (i, cams) in enumerate(plan(run_dirs)):
+        d = str(run_dirs[i])
+        tag = f"{Path(d).resolve().name}-{i}"
+        # a run's tasks before the next run's (higher priority first): a worker
+        # done with one tracking goes on with the rest of that run when it can
+        prio = len(run_dirs) - rank
+        tracked = [client.submit(track_task, d, str(root), c, force, pure=False,
+                                 key=f"track_{c}-{tag}", priority=prio) for c in cams]
+        fut = client.submit(validate_task, d, str(root), mc, seed, force, tracked,
+                            pure=False, key=f"validate-{tag}", priority=prio)
+        order[fut.key] = i
+        futures.append(fut)
     results: list = [None] * len(futures)
     with Progress(len(futures), "campaign runs", enabled=not quiet) as bar:
         for fut in as_completed(futures, loop=client.loop):

@@ -56,7 +56,7 @@ _EXPORTS = {
     "Paths": "catalog", "Runner": "runner", "Stage": "runner", "canonical_json": "runner",
     "clean_json": "runner", "code_version": "runner", "DEFAULT_MC": "wiring",
     "DEFAULT_SEED": "wiring", "MissingRunFile": "wiring", "Options": "wiring",
-    "Result": "wiring", "build_stages": "wiring", "validate": "wiring",
+    "Result": "wiring", "build_stages": "wiring", "run_stages": "wiring", "validate": "wiring",
 }
 __all__ = list(_EXPORTS)
 

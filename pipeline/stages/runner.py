@@ -7,6 +7,12 @@ records the key and the hashes of the outputs; a stage reruns only when its
 key changed or one of its outputs is missing or altered. Outputs are written
 atomically (:mod:`pipeline.ioutil`) and the manifest is updated after each
 stage, so a failing stage leaves the previous outputs in place.
+
+A stage may run in another process than the rest of its run (a campaign
+runs a run's two tracking stages as tasks of their own): that runner leaves
+the manifest alone (``save=False``) and hands back what it did
+(:meth:`Runner.handover`); the runner of the rest records it
+(:meth:`Runner.adopt`), so one process at a time writes a run's manifest.
 """
 
 from __future__ import annotations
@@ -122,11 +128,13 @@ def clean_json(obj):
 
 
 class Runner:
-    """Runs stages in order with caching; keeps ``manifest.json`` up to date."""
+    """Runs stages in order with caching; keeps ``manifest.json`` up to date
+    (``save=False``: in memory only, for :meth:`handover`)."""
 
     def __init__(self, processed: Path, root: Path, force: bool = False, quiet: bool = False,
-                 log=None):
+                 log=None, save: bool = True):
         self.processed = processed
+        self.save = save
         self.root = root
         self.force = force
         self.quiet = quiet
@@ -190,8 +198,36 @@ class Runner:
             p.unlink(missing_ok=True)
             self._hashes.pop(p, None)
         if self.manifest["stages"].pop(st.name, None) is not None:
-            write_json(self.processed / MANIFEST, self.manifest)
+            self._save()
         self.skipped.append(st.name)
+
+    def _save(self) -> None:
+        if self.save:
+            write_json(self.processed / MANIFEST, self.manifest)
+
+    def handover(self) -> dict:
+        """What this runner did, as plain values (it travels between processes): the
+        stages run, cached and skipped, their timings, and the manifest entries of
+        those run (None: removed, for those skipped)."""
+        return {"ran": list(self.ran), "cached": list(self.cached),
+                "skipped": list(self.skipped), "timings": dict(self.timings),
+                "entries": {**{n: self.manifest["stages"][n] for n in self.ran},
+                            **{n: None for n in self.skipped}}}
+
+    def adopt(self, done: dict) -> None:
+        """Record the stages another runner of this processed folder ran (its
+        :meth:`handover`) as if run here, and write the manifest."""
+        for name, entry in done["entries"].items():
+            if entry is None:
+                self.manifest["stages"].pop(name, None)
+            else:
+                self.manifest["stages"][name] = entry
+        self.ran += done["ran"]
+        self.cached += done["cached"]
+        self.skipped += done["skipped"]
+        self.timings.update(done["timings"])
+        if done["entries"]:
+            self._save()
 
     def run(self, st: Stage) -> bool:
         """Run one stage unless up to date or not applying; returns True when it ran."""
@@ -224,7 +260,7 @@ class Runner:
             "inputs": {k: self.file_hash(p) for k, p in sorted(inputs.items())},
             "outputs": {k: self.file_hash(p) for k, p in sorted(st.outputs.items())},
         }
-        write_json(self.processed / MANIFEST, self.manifest)
+        self._save()
         self.ran.append(st.name)
         if not self.quiet:
             self.log(f"  {st.name}: {self.timings[st.name]:.2f} s")

@@ -10,10 +10,12 @@ from pathlib import Path
 
 from pipeline import adapter
 from pipeline.config import RunConfig
+from pipeline.errors import InputError
 from pipeline.ioutil import write_csv
 from pipeline.stages import catalog as C
 from pipeline.stages.runner import Stage
 from pipeline.vision import track_video
+from pipeline.vision.video import probe
 
 MODULES = ["pipeline.vision", "pipeline.kinematics", "pipeline.model.geometry", "pipeline.adapter"]
 
@@ -29,6 +31,21 @@ def track_camera(cfg: RunConfig, name: str, video: Path | None = None, every: in
                        quiet=quiet)
 
 
+def stage_name(camera: str) -> str:
+    return f"track_{camera}"
+
+
+def sampled_pixels(cfg: RunConfig, name: str) -> int:
+    """The pixels a camera's tracking measures (sampled frames x frame size, from the
+    video's header): what its time goes with; 0 when the video does not open."""
+    cam = cfg.camera(name)
+    try:
+        info = probe(cam.video)
+    except InputError:
+        return 0
+    return -(-info.n_frames // max(1, cam.sample_every)) * info.width * info.height
+
+
 def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
     """One tracking stage per camera of the run."""
     out = []
@@ -39,6 +56,6 @@ def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
 
         def run(n=name, o=dest):
             write_csv(o, track_camera(cfg, n, quiet=opts.quiet))
-        out.append(Stage(f"track_{name}", {"video": cfg.camera(name).video},
+        out.append(Stage(stage_name(name), {"video": cfg.camera(name).video},
                          C.camera_slice(cfg, name), MODULES, {"track": dest}, run))
     return out

@@ -77,17 +77,45 @@ def check_run_files(cfg: RunConfig) -> None:
                              f"found ({what} of {cfg.path.name})", cfg)
 
 
-def validate(run_dir, root=None, processed=None, reports=None, opts: Options | None = None,
-             log=None) -> Result:
-    """Run the whole pipeline on a run folder and write the report (see :mod:`pipeline.stages`)."""
-    opts = opts or Options()
+def _open(run_dir, root, processed, reports, opts: Options, log, save: bool = True):
     cfg = load_run(run_dir)
     paths = C.Paths.for_run(cfg.root, root, processed, reports)
     paths.processed.mkdir(parents=True, exist_ok=True)
-    runner = Runner(paths.processed, paths.root, force=opts.force, quiet=opts.quiet, log=log)
+    runner = Runner(paths.processed, paths.root, force=opts.force, quiet=opts.quiet, log=log,
+                    save=save)
     check_run_files(cfg)
+    return cfg, paths, runner
+
+
+def run_stages(run_dir, names, root=None, processed=None, reports=None,
+               opts: Options | None = None, log=None) -> dict:
+    """Only the stages ``names`` of a run, with its manifest left alone: their
+    :meth:`Runner.handover`, for :func:`validate` (``done``) to record. Stages
+    that need no output of another (the tracking of each camera) can so run
+    in other processes at the same time as each other."""
+    opts = opts or Options()
+    cfg, paths, runner = _open(run_dir, root, processed, reports, opts, log, save=False)
     for st in build_stages(cfg, paths, opts):
-        runner.run(st)
+        if st.name in names:
+            runner.run(st)
+    return runner.handover()
+
+
+def validate(run_dir, root=None, processed=None, reports=None, opts: Options | None = None,
+             log=None, done=()) -> Result:
+    """Run the whole pipeline on a run folder and write the report (see :mod:`pipeline.stages`).
+
+    ``done``: handovers of :func:`run_stages` for this run; their stages are
+    recorded in the manifest, not run again."""
+    opts = opts or Options()
+    cfg, paths, runner = _open(run_dir, root, processed, reports, opts, log)
+    handled = set()
+    for d in done:
+        runner.adopt(d)
+        handled.update(d["ran"], d["cached"], d["skipped"])
+    for st in build_stages(cfg, paths, opts):
+        if st.name not in handled:
+            runner.run(st)
     write_provenance(cfg, paths, runner, opts)
     runner.run(report.stage(cfg, paths))
     comp = read_json(paths.p(C.COMPARISON), "comparison")
