@@ -12,6 +12,8 @@ ROOT must be on storage every worker sees (a shared file system when the
 scheduler is on other machines).
 """
 
-from pipeline.campaign.runs import RunOutcome, campaign_summary, run_campaign, validate_task
+from pipeline.campaign.runs import (RunOutcome, campaign_summary, run_campaign, validate_task,
+                                    write_campaign_report)
 
-__all__ = ["RunOutcome", "campaign_summary", "run_campaign", "validate_task"]
+__all__ = ["RunOutcome", "campaign_summary", "run_campaign", "validate_task",
+           "write_campaign_report"]

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.ioutil import write_text
 from pipeline.report import document as D
 from pipeline.report import figures as F
 
@@ -106,8 +105,12 @@ CAPTIONS = {
 }
 
 
-def write_campaign_report(summary: dict, out_dir: Path) -> tuple[Path, Path]:
-    """``out_dir/campaign.html`` and ``campaign.pdf`` (typeset from the same page)."""
+def campaign_pages(summary: dict, out_dir: Path) -> tuple[str, bytes]:
+    """The text of ``campaign.html`` (its links relative to ``out_dir``) and the bytes
+    of ``campaign.pdf`` typeset from it; writes nothing under ``out_dir`` (a Dask
+    task: the worker that makes them need not see it)."""
+    import tempfile
+
     import matplotlib.pyplot as plt
 
     outcomes = summary["runs"]
@@ -126,7 +129,7 @@ def write_campaign_report(summary: dict, out_dir: Path) -> tuple[Path, Path]:
                     n_failed=summary["n_failed"], cluster=summary["cluster"],
                     failures=[[o["run"], o["error"]] for o in outcomes if o["error"]],
                     header=COLUMNS, rows=rows(outcomes, out_dir), figs=entries)
-    html_path, pdf_path = out_dir / "campaign.html", out_dir / "campaign.pdf"
-    D.write_pdf(html, pdf_path)
-    write_text(html_path, html)
-    return html_path, pdf_path
+    with tempfile.TemporaryDirectory() as tmp:
+        pdf = Path(tmp) / "campaign.pdf"
+        D.write_pdf(html, pdf)
+        return html, pdf.read_bytes()

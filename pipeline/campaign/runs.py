@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import WaterEntryError
+from pipeline.ioutil import write_bytes, write_text
 from pipeline.progress import Progress
 
 HISTORY_POINTS = 300   # simulated slope samples kept per run for the overlay figure
@@ -204,3 +205,24 @@ def campaign_summary(outcomes: list[dict], how: str) -> dict:
             "n_failed": sum(1 for o in outcomes if o["error"]),
             "n_verdict_fail": sum(1 for o in outcomes if o["error"] is None and not o["passed"]),
             "cluster": how}
+
+
+def _pages(summary: dict, out_dir: str) -> tuple[str, bytes]:
+    from pipeline.campaign.report import campaign_pages  # matplotlib, WeasyPrint
+
+    return campaign_pages(summary, Path(out_dir))
+
+
+def write_campaign_report(summary: dict, out_dir: Path, client=None) -> tuple[Path, Path]:
+    """``out_dir/campaign.html`` and ``campaign.pdf`` (typeset from the same page);
+    made on a worker of ``client`` when given (it has the figure and typesetting
+    libraries loaded from its runs' reports), else here."""
+    out_dir = Path(out_dir).resolve()
+    if client is None:
+        html, pdf = _pages(summary, str(out_dir))
+    else:
+        html, pdf = client.submit(_pages, summary, str(out_dir), pure=False).result()
+    html_path, pdf_path = out_dir / "campaign.html", out_dir / "campaign.pdf"
+    write_bytes(pdf_path, pdf)
+    write_text(html_path, html)
+    return html_path, pdf_path

@@ -19,7 +19,7 @@ import json
 import sys
 from pathlib import Path
 
-from pipeline.campaign import campaign_summary, run_campaign
+from pipeline.campaign import campaign_summary, run_campaign, write_campaign_report
 from pipeline.parallel import open_client
 from pipeline.commands.tasks import add_task_options, check_workers
 from pipeline.errors import InputError
@@ -60,12 +60,10 @@ def run(args) -> int:
                f"LocalCluster, {len(client.scheduler_info()['workers'])} worker processes")
         outcomes = run_campaign(client, args.run_dirs, root, args.mc, args.seed, args.force,
                                 quiet=args.quiet)
-    from pipeline.campaign.report import write_campaign_report  # matplotlib: when it writes
-
-    summary = campaign_summary(outcomes, how)
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_text(args.out / "campaign.json", json.dumps(summary, indent=1) + "\n")
-    html, pdf = write_campaign_report(summary, args.out)
+        summary = campaign_summary(outcomes, how)
+        args.out.mkdir(parents=True, exist_ok=True)
+        write_text(args.out / "campaign.json", json.dumps(summary, indent=1) + "\n")
+        html, pdf = write_campaign_report(summary, args.out, client)
     for o in outcomes:
         if o["error"]:
             print(f"  ERROR  {o['run']}: {o['error']}")
