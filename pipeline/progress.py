@@ -16,8 +16,6 @@ from __future__ import annotations
 import os
 import sys
 
-from tqdm import tqdm
-
 ENV_FORCE = "WATERENTRY_PROGRESS"
 
 
@@ -38,16 +36,21 @@ class Progress:
                  delay_s: float = 2.0, stream=None):
         self.stream = stream if stream is not None else sys.stderr
         self.n = 0
-        self._bar = tqdm(total=total, desc=label, file=self.stream, delay=delay_s,
-                         disable=not wanted(self.stream, enabled), unit="it",
-                         dynamic_ncols=False, ncols=100, leave=True)
+        self._bar = None
+        if wanted(self.stream, enabled):  # tqdm imported only for a bar drawn
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=label, file=self.stream, delay=delay_s,
+                             unit="it", dynamic_ncols=False, ncols=100, leave=True)
 
     def update(self, k: int = 1) -> None:
         self.n += k
-        self._bar.update(k)
+        if self._bar is not None:
+            self._bar.update(k)
 
     def close(self) -> None:
-        self._bar.close()
+        if self._bar is not None:
+            self._bar.close()
 
     def __enter__(self):
         return self

@@ -116,6 +116,20 @@ def _plan(info, every: int) -> tuple[int, bool]:
     return n_est, n_est * max(info.width * info.height, 1) <= MEMORY_BUDGET_BYTES
 
 
+def _frame_block(shape: tuple[int, int, int]) -> np.ndarray:
+    """An uninitialised uint8 array for the kept frames, in small (4 KiB) pages where
+    the platform can say so: with transparent huge pages the kernel zeroes (and
+    compacts memory for) 2 MiB pages at the first touch, which cost 0.6-0.8 s of
+    CPU time more for the 1 GB block of a 1000-frame 1024 x 1024 video."""
+    import mmap
+
+    if not hasattr(mmap, "MADV_NOHUGEPAGE"):
+        return np.empty(shape, np.uint8)
+    m = mmap.mmap(-1, int(np.prod(shape)), flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    m.madvise(mmap.MADV_NOHUGEPAGE)
+    return np.frombuffer(m, np.uint8).reshape(shape)
+
+
 class _Decoded:
     """One decoding pass: the frames kept for the measurement and the background pool."""
 
@@ -128,7 +142,7 @@ class _Decoded:
         # the frames kept for the measurement go into one block (one
         # allocation, large pages) in the order they are measured; beyond the
         # header's count (or without one) each frame gets its own array
-        self.block = (np.empty((n_est, info.height, info.width), np.uint8)
+        self.block = (_frame_block((n_est, info.height, info.width))
                       if self.single_pass and n_est and info.width and info.height else None)
         self.every = every
         self.bar = bar

@@ -19,7 +19,6 @@ from pipeline.vision.body import Detection, FrameContext
 from pipeline.vision.candidates import find_candidates, reduction_factor
 from pipeline.vision.detect import measure, measure_fast
 from pipeline.vision.strip import FramePair
-from pipeline.vision.underwater import UnderwaterTracker, orient_by_motion
 
 
 @dataclass(frozen=True)
@@ -253,7 +252,11 @@ def detect_frames(frames, background, ctx, medium, sink=None, progress=None):
     """
     fore = Foreground(background, ctx.usable_rows, reduction_factor(ctx.body))
     tracker = OnshoreTracker(ctx)
-    uw = UnderwaterTracker(ctx) if medium == "water" else None
+    uw = None
+    if medium == "water":  # the under-water method: loaded for the cameras that need it
+        from pipeline.vision.underwater import UnderwaterTracker, orient_by_motion
+
+        uw = UnderwaterTracker(ctx)
     dets: list[tuple[int, Detection]] = []
     held: list = []
     for k, img in frames:
