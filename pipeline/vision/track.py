@@ -164,7 +164,11 @@ class _Decoded:
                 self.pool.append(img)
             if self.single_pass and k % self.every == 0:
                 self.kept[k] = img
-        return self.reader.decoded
+        # the reader holds this object's methods: without it no reference cycle
+        # keeps the frames (a gigabyte) alive after the tracking, until a
+        # garbage collection finds them
+        self.luma, reader, self.reader = self.reader.luma, self.reader, None
+        return reader.decoded
 
     def frames(self, video_path: Path):
         """The sampled frames in order (from memory, or decoded again)."""
@@ -224,7 +228,7 @@ def _track_video(video_path: Path, camera: CameraModel, every: int, overlay, qui
         raise InputError(f"{video_path}: no body found in any of the {len(df)} sampled frames")
     df.attrs.update(frames_decoded=int(n_dec), frames_in_header=int(n_hdr),
                     fps_file=float(info.fps), every=every, medium=medium, warnings=notes,
-                    grey_route="luma" if dec.reader.luma is not None else "bgr",
+                    grey_route="luma" if dec.luma is not None else "bgr",
                     timing_s=dict(decode=t_decoded - t_start, background=t_bg - t_decoded,
                                   measure=t_end - t_bg))
     return df
