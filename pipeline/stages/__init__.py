@@ -54,8 +54,8 @@ from importlib import import_module
 # matplotlib for the others.
 _EXPORTS = {
     "Paths": "catalog", "Runner": "runner", "Stage": "runner", "canonical_json": "runner",
-    "clean_json": "runner", "code_version": "runner", "DEFAULT_MC": "wiring",
-    "DEFAULT_SEED": "wiring", "MissingRunFile": "wiring", "Options": "wiring",
+    "clean_json": "runner", "code_version": "runner", "DEFAULT_MC": "defaults",
+    "DEFAULT_SEED": "defaults", "MissingRunFile": "wiring", "Options": "wiring",
     "Result": "wiring", "build_stages": "wiring", "run_stages": "wiring", "validate": "wiring",
 }
 __all__ = list(_EXPORTS)

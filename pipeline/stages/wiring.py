@@ -10,11 +10,9 @@ from pipeline.errors import InputError
 from pipeline.ioutil import read_json
 from pipeline.stages import accel, compare, entry_state, frames, monte_carlo, report, simulate, track
 from pipeline.stages import catalog as C
+from pipeline.stages.defaults import DEFAULT_MC, DEFAULT_SEED
 from pipeline.stages.provenance import write_provenance
 from pipeline.stages.runner import Runner, Stage
-
-DEFAULT_MC = 200
-DEFAULT_SEED = 20240607
 
 # In order; each module's ``stages(cfg, paths, opts)`` returns the stages it
 # contributes for this run (none when its section of run.toml is missing).
