@@ -4,13 +4,17 @@ a Monte Carlo of 10^5 entry states as Dask tasks against the in-process batch.
 Target (campaign issue): on two cores, the campaign with 2 workers at least
 1.6 x faster than with 1. Each campaign is the whole command as a user runs
 it (a separate process), into a fresh root, so every stage of every run does
-its work. The runs are those of `make campaign` (rendered here when missing).
+its work. Both sides are measured REPEATS times in one run (1, 2, 2, 1
+workers: a drifting load weighs on both alike), the ratio from the best time
+of each; the load average is printed beside each time (other work on the
+machine slows the side with 2 workers more). The runs are those of `make campaign` (rendered here when missing).
 The Monte Carlo figure is the time per case of 10^5 shipped-run entry states
 on a LocalCluster of 2 workers beside that of a 2000-case in-process batch.
 """
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -21,6 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 MAKEFILE = ROOT / "Makefile"
 TARGET_RATIO = 1.6
+REPEATS = 2
 
 
 def campaign_dirs() -> list[Path]:
@@ -80,13 +85,21 @@ def monte_carlo(n_dask: int = 100_000, n_local: int = 2000) -> dict:
 def main() -> dict:
     mc = monte_carlo()
     dirs = campaign_dirs()
-    with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
-        one = _campaign(dirs, 1, Path(a))
-        two = _campaign(dirs, 2, Path(b))
+    times: dict[int, list] = {1: [], 2: []}
+    for workers in [1, 2, 2, 1] * (REPEATS // 2) + [1, 2] * (REPEATS % 2):
+        load = os.getloadavg()[0]
+        with tempfile.TemporaryDirectory() as tmp:
+            t = _campaign(dirs, workers, Path(tmp))
+        times[workers].append((t, load))
+        print(f"   {workers} worker{'s' if workers > 1 else ''}: {t:.1f} s (load average {load:.1f})",
+              flush=True)
+    one, two = min(t for t, _ in times[1]), min(t for t, _ in times[2])
     ratio = one / two
-    print(f"campaign of {len(dirs)} runs: 1 worker {one:.1f} s, 2 workers {two:.1f} s, "
-          f"ratio {ratio:.2f} (target >= {TARGET_RATIO:g}) {'ok' if ratio >= TARGET_RATIO else 'FAIL'}")
-    return {"runs": len(dirs), "one_worker_s": one, "two_workers_s": two, "ratio": ratio, **mc}
+    print(f"campaign of {len(dirs)} runs: 1 worker {one:.1f} s, 2 workers {two:.1f} s (best of "
+          f"{REPEATS}), ratio {ratio:.2f} (target >= {TARGET_RATIO:g}) "
+          f"{'ok' if ratio >= TARGET_RATIO else 'FAIL'}")
+    return {"runs": len(dirs), "one_worker_s": one, "two_workers_s": two, "ratio": ratio,
+            "times_and_load": {str(k): v for k, v in times.items()}, **mc}
 
 
 if __name__ == "__main__":

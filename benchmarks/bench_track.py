@@ -21,6 +21,7 @@ the time split and the accuracy.
 
 from __future__ import annotations
 
+import os
 import resource
 import subprocess
 import sys
@@ -165,6 +166,7 @@ def _whole_command(video: Path, run: Path, camera: str, tmp: Path) -> dict:
     cmd = _console() + ["track", str(video), "--run", str(run), "--camera", camera,
                         "--every", "1", "--out", str(out), "--quiet"]
     t_decs, t_cmds, cpu = [], [], []
+    load = os.getloadavg()[0]
     for _ in range(REPEATS):
         n, dt = _bare_decode(video)
         t_decs.append(dt)
@@ -182,9 +184,10 @@ def _whole_command(video: Path, run: Path, camera: str, tmp: Path) -> dict:
           f"(best of {', '.join(f'{x:.2f}' for x in t_cmds)} s), bare decode {dec_rate:.0f} "
           f"frames/s (best of {', '.join(f'{x:.2f}' for x in t_decs)} s), ratio {ratio:.2f} "
           f"(target >= {target}) {'PASS' if ratio >= target else 'FAIL'}; the command's CPU "
-          f"time {', '.join(f'{x:.2f}' for x in cpu)} s")
+          f"time {', '.join(f'{x:.2f}' for x in cpu)} s; load average {load:.1f} before, "
+          f"{os.getloadavg()[0]:.1f} after")
     return {"frames": n, "command_fps": cmd_rate, "decode_fps": dec_rate, "ratio": ratio,
-            "target_ratio": target, "command_cpu_s": min(cpu)}
+            "target_ratio": target, "command_cpu_s": min(cpu), "load_average": load}
 
 
 def _measure(path: Path) -> dict:
