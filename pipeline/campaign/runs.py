@@ -145,7 +145,8 @@ def plan(run_dirs) -> list[tuple[int, list[str]]]:
     """The order to submit the runs in, longest first (by the pixels their tracking
     measures; the other stages take about as long in every run), each with the
     cameras whose tracking is a task of its own. A run whose run.toml does not
-    load gets no tracking task: its validation task reports the error."""
+    load here (or not at all) gets no tracking task: its validation task does
+    all of it, or reports the error."""
     from pipeline.config import load_run
     from pipeline.stages.catalog import CAMERAS
     from pipeline.stages.track import sampled_pixels
@@ -154,11 +155,11 @@ def plan(run_dirs) -> list[tuple[int, list[str]]]:
     for i, d in enumerate(run_dirs):
         try:
             cfg = load_run(d)
-        except WaterEntryError:
-            out.append((0, i, []))
-            continue
-        cams = [c for c in CAMERAS if c in cfg.cameras]
-        out.append((sum(sampled_pixels(cfg, c) for c in cams), i, cams))
+            cams = [c for c in CAMERAS if c in cfg.cameras]
+            cost = sum(sampled_pixels(cfg, c) for c in cams)
+        except Exception:  # noqa: BLE001 - the run's own task reports it, in one line
+            cost, cams = 0, []
+        out.append((cost, i, cams))
     out.sort(key=lambda x: -x[0])
     return [(i, cams) for _, i, cams in out]
 
