@@ -84,10 +84,12 @@ class UnderwaterTracker:
         self.last: list = []
         self.misses = 0        # sampled frames without a measurement since the last one
         self.lost: list = []   # the last measurements before the track was lost
+        self.settled = 0       # consecutive measurements moving nose first (by motion_min_px)
 
-    def measure(self, med, gray, center, direction, head_prior=None, window=False) -> Detection:
+    def measure(self, med, gray, center, direction, head_prior=None, window=False,
+                single=False) -> Detection:
         """One frame about an axis estimate (:meth:`FrameMeasurer.measure`)."""
-        return self.measurer.measure(med, gray, center, direction, head_prior, window)
+        return self.measurer.measure(med, gray, center, direction, head_prior, window, single)
 
     def predict(self, k: int):
         return self._predict_from(self.last, k)
@@ -113,11 +115,12 @@ class UnderwaterTracker:
         med = preprocess(gray, self.ctx.usable_rows, self.p)
         if self._moving_stern_first():
             self._turn_round()
+            self.settled = 0
         pred = self.predict(k)
         if pred is not None:
             det = self._from_prediction(med, gray, pred)
             if det is not None:
-                return self._accept(k, det)
+                return self._accept(k, det, predicted=True)
         det = self._search(k, med, gray, pred)
         if det is not None:
             return self._accept(k, det)
@@ -131,6 +134,13 @@ class UnderwaterTracker:
     def _from_prediction(self, med, gray, pred) -> Detection | None:
         """The measurement seeded by the predicted ends, None unless it lies near them."""
         h, t = pred
+        if self.settled >= self.p.settled_frames:
+            # the motion has settled the orientation: the predicted one only,
+            # both again where it does not land near the prediction
+            det = self.measure(med, gray, (h + t) / 2.0, h - t, head_prior=h, window=True,
+                               single=True)
+            if det.head_px is not None and self._plausible(det, pred):
+                return det
         det = self.measure(med, gray, (h + t) / 2.0, h - t, head_prior=h, window=True)
         if det.head_px is not None and not self._plausible(det, pred) \
                 and det.alt is not None and self._plausible(det.alt, pred):
@@ -196,11 +206,32 @@ class UnderwaterTracker:
         tol = self.p.plausible_L * self.ctx.body.length_px
         return bool(np.hypot(*(det.head_px - h)) < tol and np.hypot(*(det.tail_px - t)) < tol)
 
-    def _accept(self, k: int, det: Detection) -> Detection:
+    def _accept(self, k: int, det: Detection, predicted: bool = False) -> Detection:
         if det.ok or det.cg_from:
             other = None if det.alt is None or det.alt.head_px is None else (
                 det.alt.head_px, det.alt.tail_px)
+            self.settled = self.settled + 1 if predicted and self._nose_first(det) else 0
             self.last = self.last[-1:] + [(k, det.head_px, det.tail_px, other)]
             self.misses = 0
             self.lost = []
+        else:
+            self.settled = 0
         return det
+
+    def _nose_first(self, det: Detection) -> bool:
+        """``det`` moved nose first from the last measurement, by more than ``motion_min_px``
+        along its axis, with the same end in view (the point of :func:`orient_by_motion`)."""
+        if not self.last:
+            return False
+        _, h1, t1, _ = self.last[-1]
+        u = det.head_px - det.tail_px
+        if float((h1 - t1) @ u) <= 0:
+            return False
+        u = u / np.hypot(*u)
+        if det.cg_from == "nose_and_length":
+            move = det.head_px - h1
+        elif det.cg_from == "tail_and_length":
+            move = det.tail_px - t1
+        else:
+            move = 0.5 * ((det.head_px + det.tail_px) - (h1 + t1))
+        return float(move @ u) > self.p.motion_min_px

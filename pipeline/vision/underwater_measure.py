@@ -35,9 +35,15 @@ class FrameMeasurer:
         self.p = p
         self.fitter = SilhouetteFit(ctx.body, p)
 
-    def measure(self, med, gray, center, direction, head_prior=None, window=False) -> Detection:
+    def measure(self, med, gray, center, direction, head_prior=None, window=False,
+                single=False) -> Detection:
         """Measure around an axis estimate; ``window``: the estimate is a prediction
-        (center = mid-point of predicted head and tail, direction tail -> head)."""
+        (center = mid-point of predicted head and tail, direction tail -> head).
+
+        ``single`` (with ``window``, a track whose motion has settled its
+        orientation): only the predicted orientation is refined, unless the
+        edge template prefers the other one; the detection has no ``alt``.
+        """
         p = self.p
         body = self.ctx.body
         L = body.length_px
@@ -55,7 +61,8 @@ class FrameMeasurer:
         _, Gr = ridge(S, p)
         lines = pair_axes(Gr, t[0] + 0.5, s, colv, R, p)
         if not lines:
-            return self._measure_on(med, gray, c, e, s, t, colv, Gr, head_prior, window)
+            return self._measure_on(med, gray, c, e, s, t, colv, Gr, head_prior, window,
+                                    single)
         dets = []
         for ab in lines:
             # re-sample on the corrected axis
@@ -66,7 +73,8 @@ class FrameMeasurer:
             S, s, t = sample_strip(med, (0, 0), c2, e2, (-s_half, s_half), t_half)
             colv = np.isfinite(S).all(axis=0).astype(float)
             _, Gr = ridge(S, p)
-            dets.append(self._measure_on(med, gray, c2, e2, s, t, colv, Gr, head_prior, window))
+            dets.append(self._measure_on(med, gray, c2, e2, s, t, colv, Gr, head_prior, window,
+                                         single))
         # two axis lines (module doc, step 3): the better measurement, the
         # first on a tie (max keeps the first of equal keys)
         return max(dets, key=quality)
@@ -89,7 +97,8 @@ class FrameMeasurer:
             res[rv] = (float(st[i]), float(sc[i]))
         return res
 
-    def _measure_on(self, med, gray, c, e, s, t, colv, Gr, head_prior, window) -> Detection:
+    def _measure_on(self, med, gray, c, e, s, t, colv, Gr, head_prior, window,
+                    single=False) -> Detection:
         """Steps 4-6 on the strip sampled along axis (c, e)."""
         p = self.p
         L = self.ctx.body.length_px
@@ -106,9 +115,14 @@ class FrameMeasurer:
                 rv = order[1]
                 margin = 1.0 / max(margin, 1e-9)
         # both orientations are measured: the motion along the track decides
-        # in the end (orient_by_motion), the profile and continuity here
+        # in the end (orient_by_motion), the profile and continuity here. A
+        # prediction (head toward +s) whose orientation the motion has
+        # settled and the template agrees with: that orientation only (the
+        # track keeps only a measurement near the predicted ends, which the
+        # other orientation's is not)
+        tried = (rv,) if single and window and rv is False else (rv, not rv)
         outs, short = [], 0
-        for r_ in (rv, not rv):
+        for r_ in tried:
             e_r = -e if r_ else e
             st_r = -res[r_][0] if r_ else res[r_][0]
             tail = c + st_r * e_r
@@ -121,7 +135,7 @@ class FrameMeasurer:
             if o is not None:
                 outs.append(o)
         if not outs:
-            return Detection(reason="too_little_visible" if short == 2 else "not_found")
+            return Detection(reason="too_little_visible" if short == len(tried) else "not_found")
         return self._pick(outs, margin, head_prior)
 
     def _pick(self, outs: list, margin: float, head_prior) -> Detection:

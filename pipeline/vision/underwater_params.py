@@ -108,6 +108,8 @@ class UnderwaterParams:
     extrapolate_max: float = 6.0        # sampling gaps (of the last one) a prediction reaches
     lost_after: int = 3                 # sampled frames without a measurement: track dropped
     motion_min_px: float = 1.0          # a track moving stern first by more is turned
+    settled_frames: int = 3             # measurements in a row moving nose first by more:
+    #                                     the predicted orientation only is refined
 
 
 #: the constants in use

@@ -161,14 +161,27 @@ def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int | None = None,
 
 
 def ridge(S: np.ndarray, p: UnderwaterParams = PARAMS):
-    """|dS/dt| between rows and its excess over the local mean across the axis."""
-    from scipy.ndimage import uniform_filter1d
+    """|dS/dt| between rows and its excess over the local mean across the axis.
+
+    Running means by OpenCV's box filter with replicated borders (the values
+    of ``scipy.ndimage.uniform_filter1d(mode="nearest")`` to rounding;
+    scipy.ndimage alone took half a second to import).
+    """
+    import cv2
 
     G = np.abs(np.diff(S, axis=0))
     G = np.nan_to_num(G, nan=0.0)
-    G = uniform_filter1d(G, p.ridge_along_px, axis=1, mode="nearest")
-    Gr = G - uniform_filter1d(G, p.ridge_win_px, axis=0, mode="nearest")
+    G = cv2.blur(G, (p.ridge_along_px, 1), borderType=cv2.BORDER_REPLICATE)
+    Gr = G - cv2.blur(G, (1, p.ridge_win_px), borderType=cv2.BORDER_REPLICATE)
     return G, np.maximum(Gr, 0.0)
+
+
+def _slack(Gr: np.ndarray, p: UnderwaterParams) -> np.ndarray:
+    """Running maximum across the axis over ``ridge_slack_px`` rows (tolerate an axis a
+    pixel off); out-of-strip rows do not count (``maximum_filter1d`` along axis 0)."""
+    import cv2
+
+    return cv2.dilate(Gr, np.ones((p.ridge_slack_px, 1), np.uint8))
 
 
 def pair_axes(Gr: np.ndarray, tg0: float, s: np.ndarray, colv: np.ndarray, R: float,
@@ -188,10 +201,8 @@ def pair_axes(Gr: np.ndarray, tg0: float, s: np.ndarray, colv: np.ndarray, R: fl
     (the caller measures on both and keeps the better fit); an empty list
     when too few columns carry a pair.
     """
-    from scipy.ndimage import maximum_filter1d
-
     nrow, ns = Gr.shape
-    Gd = maximum_filter1d(Gr, p.ridge_slack_px, axis=0)
+    Gd = _slack(Gr, p)
     d = np.arange(-p.pair_reach_px, p.pair_reach_px + 1)
     i_hi = np.clip(np.rint(d + R - tg0 - 0.5).astype(int), 0, nrow - 1)
     i_lo = np.clip(np.rint(d - R - tg0 - 0.5).astype(int), 0, nrow - 1)
@@ -252,21 +263,24 @@ def _ransac_line(s, dd, strength, sel, p: UnderwaterParams):
     """RANSAC line (fixed seed) through the offsets ``dd`` of the columns ``sel``.
 
     The cylinder columns lie on one line; columns at the ends or in the
-    cloud give scattered offsets. Returns (a, b) or None.
+    cloud give scattered offsets. All tries scored at once. Returns (a, b)
+    or None.
     """
     idx = np.flatnonzero(sel)
     rng = np.random.default_rng(0)
-    best_ab, best_sup = None, -1.0
-    for _ in range(p.ransac_tries):
-        i, j = rng.choice(idx, 2, replace=False)
-        if abs(s[j] - s[i]) < p.ransac_span * idx.size:
-            continue
-        bb = (dd[j] - dd[i]) / (s[j] - s[i])
-        aa = dd[i] - bb * s[i]
-        sup = float(strength[sel][np.abs(dd[sel] - aa - bb * s[sel]) < p.ransac_inlier_px].sum())
-        if sup > best_sup:
-            best_ab, best_sup = (aa, bb), sup
-    return best_ab
+    ij = np.array([rng.choice(idx, 2, replace=False) for _ in range(p.ransac_tries)])
+    i, j = ij[:, 0], ij[:, 1]
+    use = np.abs(s[j] - s[i]) >= p.ransac_span * idx.size
+    if not use.any():
+        return None
+    i, j = i[use], j[use]
+    bb = (dd[j] - dd[i]) / (s[j] - s[i])
+    aa = dd[i] - bb * s[i]
+    ss, ds, ws = s[sel], dd[sel], strength[sel]
+    inl = np.abs(ds[None, :] - aa[:, None] - bb[:, None] * ss[None, :]) < p.ransac_inlier_px
+    sup = (inl * ws[None, :]).sum(axis=1)
+    k = int(np.argmax(sup))     # the first of equal supports, as the loop kept
+    return float(aa[k]), float(bb[k])
 
 
 def template_search(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
@@ -280,12 +294,9 @@ def template_search(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
     points falling on it, all stations at once by FFT. Returns (stations
     s_tail, score per station).
     """
-    from scipy import fft
-    from scipy.ndimage import maximum_filter1d
-
     L = body.length_px
     nrow, ns = Gr.shape
-    Gd = maximum_filter1d(Gr, p.ridge_slack_px, axis=0)   # tolerate an axis a pixel off
+    Gd = _slack(Gr, p)
     Gd *= colv[None, :]
     u = np.arange(0, int(np.ceil(L)) + 1)
     r = 0.5 * body.width(u.astype(float))
@@ -300,17 +311,33 @@ def template_search(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
     np.add.at(K, (i_hi, u), wu)
     np.add.at(K, (i_lo, u), wu)
     rows = np.flatnonzero(K.any(axis=1))
-    n = fft.next_fast_len(ns + K.shape[1], real=True)
-    FG = fft.rfft(Gd[rows], n, axis=1)
-    FK = fft.rfft(K[rows], n, axis=1)
+    n = _fast_len(ns + K.shape[1])
+    FG = np.fft.rfft(Gd[rows], n, axis=1)
+    FK = np.fft.rfft(K[rows], n, axis=1)
     # station j0: sum_u K[u] Gd[j0 + u] (correlation), or Gd[j0 - u] (convolution)
-    score = fft.irfft((FG * (FK if reverse else np.conj(FK))).sum(axis=0), n)[:ns]
+    score = np.fft.irfft((FG * (FK if reverse else np.conj(FK))).sum(axis=0), n)[:ns]
     j_lo, j_hi = 0, ns - 1
     if window is not None:
         j_lo = max(0, int(np.floor(window[0] - s[0])))
         j_hi = min(ns - 1, int(np.ceil(window[1] - s[0])))
     j0 = np.arange(j_lo, j_hi + 1)
     return s[0] + j0, score[j0]
+
+
+def _fast_len(n: int) -> int:
+    """The smallest 2^a 3^b 5^c >= n (a length the FFT splits into small factors)."""
+    best = 1 << max(int(n - 1).bit_length(), 0)
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
 
 
 def end_offsets(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
@@ -323,10 +350,8 @@ def end_offsets(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
     Returns (tail shift or None, nose shift or None): None when that end has
     too few columns in view.
     """
-    from scipy.ndimage import maximum_filter1d
-
     L = body.length_px
-    Gd = maximum_filter1d(Gr, p.ridge_slack_px, axis=0) * colv[None, :]
+    Gd = _slack(Gr, p) * colv[None, :]
     u = np.arange(0.0, np.ceil(L) + 1.0, 0.5)
     r = 0.5 * scale * body.width(u)
     out = []
