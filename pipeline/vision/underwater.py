@@ -66,7 +66,8 @@ from pipeline.vision.body import Detection, FrameContext
 from pipeline.vision.underwater_measure import FrameMeasurer
 from pipeline.vision.underwater_orient import orient_by_motion, swap
 from pipeline.vision.underwater_params import PARAMS, UnderwaterParams
-from pipeline.vision.underwater_search import line_pair_axes, preprocess
+from pipeline.vision.underwater_frame import UnderwaterFrame, preprocess
+from pipeline.vision.underwater_search import line_pair_axes
 
 __all__ = ["UnderwaterTracker", "UnderwaterParams", "PARAMS", "orient_by_motion",
            "preprocess", "line_pair_axes"]
@@ -85,11 +86,12 @@ class UnderwaterTracker:
         self.misses = 0        # sampled frames without a measurement since the last one
         self.lost: list = []   # the last measurements before the track was lost
         self.settled = 0       # consecutive measurements moving nose first (by motion_min_px)
+        self.frame = UnderwaterFrame(ctx.image_shape, ctx.usable_rows, p)
 
-    def measure(self, med, gray, center, direction, head_prior=None, window=False,
+    def measure(self, frame: UnderwaterFrame, center, direction, head_prior=None, window=False,
                 single=False) -> Detection:
         """One frame about an axis estimate (:meth:`FrameMeasurer.measure`)."""
-        return self.measurer.measure(med, gray, center, direction, head_prior, window, single)
+        return self.measurer.measure(frame, center, direction, head_prior, window, single)
 
     def predict(self, k: int):
         return self._predict_from(self.last, k)
@@ -112,16 +114,16 @@ class UnderwaterTracker:
 
     def step(self, k: int, gray: np.ndarray) -> Detection:
         """Measure frame ``k`` (grey uint8): prediction first, else the line-pair search."""
-        med = preprocess(gray, self.ctx.usable_rows, self.p)
+        frame = self.frame.load(gray)
         if self._moving_stern_first():
             self._turn_round()
             self.settled = 0
         pred = self.predict(k)
         if pred is not None:
-            det = self._from_prediction(med, gray, pred)
+            det = self._from_prediction(frame, pred)
             if det is not None:
                 return self._accept(k, det, predicted=True)
-        det = self._search(k, med, gray, pred)
+        det = self._search(k, frame, pred)
         if det is not None:
             return self._accept(k, det)
         self.misses += 1
@@ -131,17 +133,17 @@ class UnderwaterTracker:
             self.lost, self.last = self.last, []
         return Detection(reason="not_found")
 
-    def _from_prediction(self, med, gray, pred) -> Detection | None:
+    def _from_prediction(self, frame, pred) -> Detection | None:
         """The measurement seeded by the predicted ends, None unless it lies near them."""
         h, t = pred
         if self.settled >= self.p.settled_frames:
             # the motion has settled the orientation: the predicted one only,
             # both again where it does not land near the prediction
-            det = self.measure(med, gray, (h + t) / 2.0, h - t, head_prior=h, window=True,
+            det = self.measure(frame, (h + t) / 2.0, h - t, head_prior=h, window=True,
                                single=True)
             if det.head_px is not None and self._plausible(det, pred):
                 return det
-        det = self.measure(med, gray, (h + t) / 2.0, h - t, head_prior=h, window=True)
+        det = self.measure(frame, (h + t) / 2.0, h - t, head_prior=h, window=True)
         if det.head_px is not None and not self._plausible(det, pred) \
                 and det.alt is not None and self._plausible(det.alt, pred):
             det = swap(det)
@@ -149,11 +151,11 @@ class UnderwaterTracker:
             return det
         return None
 
-    def _search(self, k: int, med, gray, pred) -> Detection | None:
+    def _search(self, k: int, frame, pred) -> Detection | None:
         """The best measurement on the line-pair axis estimates of the whole frame, or None."""
         best = None
-        for c, e, _ in line_pair_axes(med, self.ctx.body, p=self.p):
-            det = self.measure(med, gray, c, e, head_prior=None if pred is None else pred[0],
+        for c, e, _ in line_pair_axes(frame.full_med(), self.ctx.body, p=self.p):
+            det = self.measure(frame, c, e, head_prior=None if pred is None else pred[0],
                                window=False)
             if det.head_px is None:
                 continue

@@ -16,7 +16,7 @@ import numpy as np
 from pipeline.vision.body import BodyModel
 from pipeline.vision.fitting import fit_profile
 from pipeline.vision.fitting import line_fit as _line_fit
-from pipeline.vision.strip import FACE_REACH, sample_strip
+from pipeline.vision.strip import FACE_REACH
 from pipeline.vision.strip import edges_sub as _edges_sub
 from pipeline.vision.strip import face_station as _face_station
 from pipeline.vision.underwater_params import PARAMS, UnderwaterParams
@@ -44,32 +44,19 @@ def seen(s, colv, s0, inward, p: UnderwaterParams = PARAMS) -> bool:
 
 
 class SilhouetteFit:
-    """Pass 2 on one frame (the smoothed frame is made once per frame and kept)."""
+    """Pass 2 on one frame: strips of the smoothed image of an
+    :class:`~pipeline.vision.underwater_frame.UnderwaterFrame`."""
 
     def __init__(self, body: BodyModel, p: UnderwaterParams = PARAMS):
         self.body = body
         self.p = p
-        self._smooth = None
 
-    def smoothed(self, gray, med):
-        """The lightly smoothed frame, NaN where ``med`` is; once per frame."""
-        import cv2
-
-        cached = self._smooth
-        if cached is not None and cached[0] is gray and cached[1] is med:
-            return cached[2]
-        src = cv2.GaussianBlur(gray, (0, 0), self.p.smooth_sigma).astype(np.float32)
-        src[~np.isfinite(med)] = np.nan
-        self._smooth = (gray, med, src)   # holds the arrays: their identity stays theirs
-        return src
-
-    def refine(self, gray, med, c, e, s_t) -> Silhouette | None:
+    def refine(self, frame, c, e, s_t) -> Silhouette | None:
         """Pass 2 for one orientation (head toward +s) from tail station ``s_t``."""
         p = self.p
         L = self.body.length_px
-        src = self.smoothed(gray, med)
-        s_t, scale = self._place_ends(src, c, e, s_t)
-        st = self.iterate(src, c, e, s_t, scale, p.refine_iter, fix=False)
+        s_t, scale = self._place_ends(frame, c, e, s_t)
+        st = self.iterate(frame, c, e, s_t, scale, p.refine_iter, fix=False)
         if st is None:
             return None
         if st["full"] and abs(st["scale"] - 1.0) > p.length_tol:
@@ -81,16 +68,16 @@ class SilhouetteFit:
             # the better fit
             best = None
             for s0 in (st["s_t"], st["s_t"] + (st["scale"] - 1.0) * L):
-                cand = self.iterate(src, st["c"], st["e"], s0, 1.0, p.refit_iter, fix=True)
+                cand = self.iterate(frame, st["c"], st["e"], s0, 1.0, p.refit_iter, fix=True)
                 if cand is not None and (best is None or cand["fit"].rms < best["fit"].rms):
                     best = cand
             if best is not None:
                 st = best
-        s_t, scale = self._stern_rules(src, st)
+        s_t, scale = self._stern_rules(frame, st)
         self._support(st, s_t, scale)
         return Silhouette(st["c"], s_t, scale, st["e"], st["fit"], st["s"], st["colv_end"])
 
-    def _place_ends(self, src, c, e, s_t) -> tuple[float, float]:
+    def _place_ends(self, frame, c, e, s_t) -> tuple[float, float]:
         """Each shaped end re-placed on the edges of the smoothed frame (tail station, scale).
 
         The median filter of pass 1 cuts off the thin nose tip.
@@ -100,8 +87,8 @@ class SilhouetteFit:
         L = body.length_px
         R = body.r_max_px
         scale = 1.0
-        S, s, t = sample_strip(src, (0, 0), c, e,
-                               (s_t - 2 * R - p.refine_pad_px, s_t + L + 2 * R + p.refine_pad_px),
+        S, s, t = frame.strip("smooth", c, e,
+                            (s_t - 2 * R - p.refine_pad_px, s_t + L + 2 * R + p.refine_pad_px),
                                p.strip_half_r * R + p.strip_pad_px)
         _, Gr = ridge(S, p)
         colv0 = np.isfinite(S).all(axis=0).astype(float)
@@ -114,7 +101,7 @@ class SilhouetteFit:
             s_t += dn_
         return s_t, scale
 
-    def _stern_rules(self, src, st) -> tuple[float, float]:
+    def _stern_rules(self, frame, st) -> tuple[float, float]:
         """The tail from the stern face where it is in view, else the length rule.
 
         Sets ``fit.face_off`` (the face's distance from the known length
@@ -126,7 +113,8 @@ class SilhouetteFit:
         c, e, s_t, scale, fit = st["c"], st["e"], st["s_t"], st["scale"], st["fit"]
         # the flat stern face is an edge across the axis: where it is in view
         # its steepest change along the axis places the tail directly
-        sf = _face_station(src, c, e, s_t, body.r_tail_px * scale)
+        frame.ensure_face(c, e, s_t, body.r_tail_px * scale)
+        sf = _face_station(frame.smooth.buf, c, e, s_t, body.r_tail_px * scale)
         s_h = s_t + scale * L
         head_seen = seen(st["s"], st["colv_end"], s_h, -1.0, p)
         if sf is not None and head_seen \
@@ -179,7 +167,7 @@ class SilhouetteFit:
             setattr(fit, name, float((on_any & cols).sum() / cols.sum())
                     if cols.sum() >= p.min_end_cols else float("nan"))
 
-    def iterate(self, src, c, e, s_t, scale, n_iter, fix):
+    def iterate(self, frame, c, e, s_t, scale, n_iter, fix):
         """Sub-pixel passes from tail station ``s_t`` and ``scale``.
 
         Each pass samples the edges for the current extent, refits the axis
@@ -191,7 +179,7 @@ class SilhouetteFit:
         L = self.body.length_px
         fit = None
         for it in range(n_iter):
-            ed = self._edges(src, c, e, s_t, scale)
+            ed = self._edges(frame, c, e, s_t, scale)
             if ed is None:
                 return None
             axis = self._axis(ed, c, e)
@@ -220,14 +208,14 @@ class SilhouetteFit:
             return None
         return dict(ed, c=c, e=e, s_t=s_t, scale=scale, fit=fit, full=full)
 
-    def _edges(self, src, c, e, s_t, scale):
+    def _edges(self, frame, c, e, s_t, scale):
         """Sub-pixel edges of one pass in the strip of the current extent, or None."""
         p = self.p
         body = self.body
         L = body.length_px
         R = body.r_max_px
-        S, s, t = sample_strip(src, (0, 0), c, e, (s_t - 2 * R - p.iterate_pad_px,
-                                                   s_t + scale * L + 2 * R + p.iterate_pad_px),
+        S, s, t = frame.strip("smooth", c, e, (s_t - 2 * R - p.iterate_pad_px,
+                                             s_t + scale * L + 2 * R + p.iterate_pad_px),
                                p.strip_half_r * R + p.strip_pad_px)
         r_exp = 0.5 * scale * body.width((s - s_t) / scale)
         fin = np.isfinite(S)

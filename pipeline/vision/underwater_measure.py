@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.vision.body import Detection, FrameContext, visible_fraction
-from pipeline.vision.strip import sample_strip
 from pipeline.vision.underwater_fit import Silhouette, SilhouetteFit, seen
 from pipeline.vision.underwater_params import PARAMS, UnderwaterParams
 from pipeline.vision.underwater_search import pair_axes, ridge, template_search
@@ -35,10 +34,11 @@ class FrameMeasurer:
         self.p = p
         self.fitter = SilhouetteFit(ctx.body, p)
 
-    def measure(self, med, gray, center, direction, head_prior=None, window=False,
+    def measure(self, frame, center, direction, head_prior=None, window=False,
                 single=False) -> Detection:
         """Measure around an axis estimate; ``window``: the estimate is a prediction
         (center = mid-point of predicted head and tail, direction tail -> head).
+        ``frame`` is the :class:`~pipeline.vision.underwater_frame.UnderwaterFrame`.
 
         ``single`` (with ``window``, a track whose motion has settled its
         orientation): only the predicted orientation is refined, unless the
@@ -54,14 +54,14 @@ class FrameMeasurer:
         s_half = p.predicted_half_L * L if window else L + 2 * R + p.search_pad_px
         t_half = p.strip_half_r * R + p.strip_pad_px
         # pass 1: template along the axis (both orientations)
-        S, s, t = sample_strip(med, (0, 0), c, e, (-s_half, s_half), t_half)
+        S, s, t = frame.strip("med", c, e, (-s_half, s_half), t_half)
         colv = np.isfinite(S).all(axis=0).astype(float)
         if colv.sum() < p.min_view_L * L:
             return Detection(reason="not_found")
         _, Gr = ridge(S, p)
         lines = pair_axes(Gr, t[0] + 0.5, s, colv, R, p)
         if not lines:
-            return self._measure_on(med, gray, c, e, s, t, colv, Gr, head_prior, window,
+            return self._measure_on(frame, c, e, s, t, colv, Gr, head_prior, window,
                                     single)
         dets = []
         for ab in lines:
@@ -70,10 +70,10 @@ class FrameMeasurer:
             c2 = c + ab[0] * n
             ang = np.arctan(ab[1])
             e2 = np.cos(ang) * e + np.sin(ang) * n
-            S, s, t = sample_strip(med, (0, 0), c2, e2, (-s_half, s_half), t_half)
+            S, s, t = frame.strip("med", c2, e2, (-s_half, s_half), t_half)
             colv = np.isfinite(S).all(axis=0).astype(float)
             _, Gr = ridge(S, p)
-            dets.append(self._measure_on(med, gray, c2, e2, s, t, colv, Gr, head_prior, window,
+            dets.append(self._measure_on(frame, c2, e2, s, t, colv, Gr, head_prior, window,
                                          single))
         # two axis lines (module doc, step 3): the better measurement, the
         # first on a tie (max keeps the first of equal keys)
@@ -97,7 +97,7 @@ class FrameMeasurer:
             res[rv] = (float(st[i]), float(sc[i]))
         return res
 
-    def _measure_on(self, med, gray, c, e, s, t, colv, Gr, head_prior, window,
+    def _measure_on(self, frame, c, e, s, t, colv, Gr, head_prior, window,
                     single=False) -> Detection:
         """Steps 4-6 on the strip sampled along axis (c, e)."""
         p = self.p
@@ -131,7 +131,7 @@ class FrameMeasurer:
                 # (most of the time of a frame) moves the ends by pixels only
                 short += 1
                 continue
-            o = self.fitter.refine(gray, med, c, e_r, st_r)
+            o = self.fitter.refine(frame, c, e_r, st_r)
             if o is not None:
                 outs.append(o)
         if not outs:

@@ -15,22 +15,6 @@ from pipeline.vision.fitting import line_fit as _line_fit
 from pipeline.vision.underwater_params import PARAMS, UnderwaterParams
 
 
-def preprocess(gray: np.ndarray, usable_rows: tuple[float, float],
-               p: UnderwaterParams = PARAMS) -> np.ndarray:
-    """Median-filtered frame as float32, NaN outside the usable rows (and a pad)."""
-    import cv2
-
-    med = cv2.medianBlur(gray, p.median_ksize).astype(np.float32)
-    h = med.shape[0]
-    lo = int(np.ceil(usable_rows[0])) + p.surface_pad_px
-    hi = int(np.floor(usable_rows[1])) - p.bottom_pad_px
-    if lo > 0:
-        med[:min(lo, h)] = np.nan
-    if hi < h - 1:
-        med[max(hi, 0):] = np.nan
-    return med
-
-
 def _coherence(gx: np.ndarray, gy: np.ndarray, sigma: float) -> np.ndarray:
     """Structure-tensor coherence of the gradient ``(gx, gy)`` over a Gaussian window ``sigma``.
 
@@ -105,12 +89,29 @@ def _segment_pairs(p0: np.ndarray, p1: np.ndarray, e: np.ndarray, R: float, L: f
     return [(c[k], ea[k], float(score[k])) for k in np.flatnonzero(good)]
 
 
+def search_factor(body: BodyModel, p: UnderwaterParams = PARAMS) -> int:
+    """Reduction of the whole-frame search grid: the body stays ``search_min_r_px`` radii
+    wide on it (1: the full grid)."""
+    return max(1, int(body.r_max_px // p.search_min_r_px))
+
+
 def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int | None = None,
                    p: UnderwaterParams = PARAMS) -> list:
-    """Axis estimates ``(center, direction, score)`` from pairs of parallel edges 2R apart."""
+    """Axis estimates ``(center, direction, score)`` from pairs of parallel edges 2R apart.
+
+    The edges and segments are found on a grid reduced by
+    :func:`search_factor` (block means; a block with an unusable pixel is
+    unusable), their pixel lengths scaled with it; the estimates are in
+    full-frame pixels (the measurement corrects them on the full frame).
+    """
     import cv2
 
     max_out = p.max_axes if max_out is None else max_out
+    f = search_factor(body, p)
+    if f > 1:
+        h, w = med.shape
+        med = cv2.resize(med[:h - h % f, :w - w % f], (w // f, h // f),
+                         interpolation=cv2.INTER_AREA)
     edges = _coherent_edges(med, p)
     if edges is None:
         return []
@@ -121,12 +122,13 @@ def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int | None = None,
     found = None
     for relax in (1.0, p.search_relax):
         lines = cv2.HoughLinesP(edges, 1, np.radians(p.hough_step_deg),
-                                max(p.hough_votes_px, int(relax * p.hough_votes_L * L)),
-                                minLineLength=max(p.hough_len_px, relax * p.hough_len_L * L),
-                                maxLineGap=max(p.hough_gap_px, p.hough_gap_L * L))
+                                max(p.hough_votes_px, int(relax * p.hough_votes_L * L)) // f,
+                                minLineLength=max(p.hough_len_px, relax * p.hough_len_L * L) / f,
+                                maxLineGap=max(p.hough_gap_px, p.hough_gap_L * L) / f)
         if lines is None or len(lines) == 0:
             continue
-        segs = lines.reshape(-1, 4).astype(float)[:p.max_segments]
+        # segment ends back on the full grid (block centres)
+        segs = (lines.reshape(-1, 4).astype(float)[:p.max_segments] + 0.5) * f - 0.5
         p0, p1 = segs[:, :2], segs[:, 2:]
         d = p1 - p0
         ln = np.hypot(d[:, 0], d[:, 1])
