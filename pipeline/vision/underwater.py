@@ -89,9 +89,9 @@ class UnderwaterTracker:
         self.frame = UnderwaterFrame(ctx.image_shape, ctx.usable_rows, p)
 
     def measure(self, frame: UnderwaterFrame, center, direction, head_prior=None, window=False,
-                single=False) -> Detection:
+                single=False, gate=None) -> Detection:
         """One frame about an axis estimate (:meth:`FrameMeasurer.measure`)."""
-        return self.measurer.measure(frame, center, direction, head_prior, window, single)
+        return self.measurer.measure(frame, center, direction, head_prior, window, single, gate)
 
     def predict(self, k: int):
         return self._predict_from(self.last, k)
@@ -154,9 +154,10 @@ class UnderwaterTracker:
     def _search(self, k: int, frame, pred) -> Detection | None:
         """The best measurement on the line-pair axis estimates of the whole frame, or None."""
         best = None
+        gate = self._search_gate(k, pred)
         for c, e, _ in line_pair_axes(frame.full_med(), self.ctx.body, p=self.p):
             det = self.measure(frame, c, e, head_prior=None if pred is None else pred[0],
-                               window=False)
+                               window=False, gate=gate)
             if det.head_px is None:
                 continue
             if pred is not None and len(self.last) >= 2 and not self._plausible(det, pred):
@@ -176,6 +177,29 @@ class UnderwaterTracker:
             if best is None or key > best[0]:
                 best = (key, det)
         return None if best is None else best[1]
+
+    def _search_gate(self, k: int, pred):
+        """The test of a template placement the search could keep (the rules of
+        :meth:`_search`, with ``gate_slack_L`` of the length for what the
+        refinement may still move), or None where any placement may be kept."""
+        p = self.p
+        L = self.ctx.body.length_px
+        tol = (p.plausible_L + p.gate_slack_L) * L
+        if pred is not None and len(self.last) >= 2:
+            ref, whole = pred, None
+        elif pred is None and self.lost:
+            # a body that may be whole (ok) is kept anywhere
+            ref, whole = self._predict_from(self.lost, k), p.whole - p.gate_view_slack
+        else:
+            return None
+
+        def gate(head, tail, visible) -> bool:
+            if whole is not None and visible >= whole:
+                return True
+            h, t = ref
+            return bool(np.hypot(*(head - h)) < tol and np.hypot(*(tail - t)) < tol
+                        or np.hypot(*(head - t)) < tol and np.hypot(*(tail - h)) < tol)
+        return gate
 
     def _moving_stern_first(self) -> bool:
         """The last two measurements moved backwards along their axis (by ``motion_min_px``).

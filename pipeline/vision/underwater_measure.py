@@ -33,9 +33,10 @@ class FrameMeasurer:
         self.ctx = ctx
         self.p = p
         self.fitter = SilhouetteFit(ctx.body, p)
+        self._templates: dict = {}   # the edge template's transforms per strip geometry
 
     def measure(self, frame, center, direction, head_prior=None, window=False,
-                single=False) -> Detection:
+                single=False, gate=None) -> Detection:
         """Measure around an axis estimate; ``window``: the estimate is a prediction
         (center = mid-point of predicted head and tail, direction tail -> head).
         ``frame`` is the :class:`~pipeline.vision.underwater_frame.UnderwaterFrame`.
@@ -43,6 +44,9 @@ class FrameMeasurer:
         ``single`` (with ``window``, a track whose motion has settled its
         orientation): only the predicted orientation is refined, unless the
         edge template prefers the other one; the detection has no ``alt``.
+        ``gate(head, tail, visible)``: a placement the caller could keep;
+        where neither orientation placed by the template passes it, nothing
+        is refined (``not_found``).
         """
         p = self.p
         body = self.ctx.body
@@ -62,7 +66,7 @@ class FrameMeasurer:
         lines = pair_axes(Gr, t[0] + 0.5, s, colv, R, p)
         if not lines:
             return self._measure_on(frame, c, e, s, t, colv, Gr, head_prior, window,
-                                    single)
+                                    single, gate)
         dets = []
         for ab in lines:
             # re-sample on the corrected axis
@@ -74,7 +78,7 @@ class FrameMeasurer:
             colv = np.isfinite(S).all(axis=0).astype(float)
             _, Gr = ridge(S, p)
             dets.append(self._measure_on(frame, c2, e2, s, t, colv, Gr, head_prior, window,
-                                         single))
+                                         single, gate))
         # two axis lines (module doc, step 3): the better measurement, the
         # first on a tie (max keeps the first of equal keys)
         return max(dets, key=quality)
@@ -83,14 +87,17 @@ class FrameMeasurer:
         """Best tail station and its score per orientation ``{reverse: (s_tail, score)}``."""
         p = self.p
         L = self.ctx.body.length_px
-        res = {}
+        windows = {}
         for rv in (False, True):
-            win = None
+            windows[rv] = None
             if window:
                 # predicted tail at s = -L/2 (head toward +s)
                 st_pred = -0.5 * L if not rv else 0.5 * L
-                win = (st_pred - p.window_L * L, st_pred + p.window_L * L)
-            st, sc = template_search(self.ctx.body, Gr, t[0] + 0.5, s, colv, rv, win, p)
+                windows[rv] = (st_pred - p.window_L * L, st_pred + p.window_L * L)
+        res = {}
+        found = template_search(self.ctx.body, Gr, t[0] + 0.5, s, colv, windows, p,
+                                self._templates)
+        for rv, (st, sc) in found.items():
             if st.size == 0:
                 continue
             i = int(np.argmax(sc))
@@ -98,12 +105,15 @@ class FrameMeasurer:
         return res
 
     def _measure_on(self, frame, c, e, s, t, colv, Gr, head_prior, window,
-                    single=False) -> Detection:
+                    single=False, gate=None) -> Detection:
         """Steps 4-6 on the strip sampled along axis (c, e)."""
         p = self.p
         L = self.ctx.body.length_px
         res = self._stations(s, t, colv, Gr, window)
         if not res:
+            return Detection(reason="not_found")
+        if gate is not None and not any(gate(*self._placed(c, e, r_, res[r_][0]))
+                                        for r_ in res):
             return Detection(reason="not_found")
         order = sorted(res, key=lambda r_: -res[r_][1])
         rv = order[0]
@@ -137,6 +147,14 @@ class FrameMeasurer:
         if not outs:
             return Detection(reason="too_little_visible" if short == len(tried) else "not_found")
         return self._pick(outs, margin, head_prior)
+
+    def _placed(self, c, e, reverse: bool, s_tail: float):
+        """Head, tail and visible fraction of the template's placement of one orientation."""
+        L = self.ctx.body.length_px
+        e_r = -e if reverse else e
+        tail = c + (-s_tail if reverse else s_tail) * e_r
+        head = tail + L * e_r
+        return head, tail, visible_fraction(self.ctx, tail, head)
 
     def _pick(self, outs: list, margin: float, head_prior) -> Detection:
         """The detection of the better orientation, carrying the other as ``alt``."""

@@ -107,6 +107,8 @@ class UnderwaterParams:
     ok_length_px: float = 3.0           # an ok row's length within this of the known (and length_tol)
     # 7-8. tracking in time
     plausible_L: float = 0.06           # both ends within this share of L of the prediction
+    gate_slack_L: float = 0.1           # a search placement further off by more is not refined
+    gate_view_slack: float = 0.1        # nor one this much short of whole in view (after a loss)
     extrapolate_max: float = 6.0        # sampling gaps (of the last one) a prediction reaches
     lost_after: int = 3                 # sampled frames without a measurement: track dropped
     motion_min_px: float = 1.0          # a track moving stern first by more is turned

@@ -286,20 +286,46 @@ def _ransac_line(s, dd, strength, sel, p: UnderwaterParams):
 
 
 def template_search(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
-                    colv: np.ndarray, reverse: bool, window: tuple[float, float] | None,
-                    p: UnderwaterParams = PARAMS):
-    """Score of the known edge template for every integer tail station (one orientation).
+                    colv: np.ndarray, windows: dict, p: UnderwaterParams = PARAMS,
+                    cache: dict | None = None) -> dict:
+    """Score of the known edge template for every integer tail station, both orientations.
 
     The score of station ``j0`` is the sum over template points ``u`` of the
-    ridge strength at ``t = +-r(u)``, column ``j0 + u`` (``j0 - u`` with
-    ``reverse``): per strip row a correlation of that row with the template
-    points falling on it, all stations at once by FFT. Returns (stations
-    s_tail, score per station).
+    ridge strength at ``t = +-r(u)``, column ``j0 + u`` (``j0 - u`` for the
+    reversed orientation): per strip row a correlation of that row with the
+    template points falling on it, all stations at once by FFT (one
+    transform of the strip for both orientations). ``windows`` maps
+    ``reverse`` (False, True) to the range of tail stations searched, or
+    None for all. ``cache`` (a dict kept by the caller for one body) holds
+    the template's transforms per strip geometry. Returns ``{reverse:
+    (stations s_tail, score per station)}``.
     """
-    L = body.length_px
     nrow, ns = Gr.shape
     Gd = _slack(Gr, p)
     Gd *= colv[None, :]
+    rows, n, FK = _template_fft(body, nrow, tg0, ns, p, cache)
+    FG = np.fft.rfft(Gd[rows], n, axis=1)
+    out = {}
+    for reverse, window in windows.items():
+        # station j0: sum_u K[u] Gd[j0 + u] (correlation), or Gd[j0 - u] (convolution)
+        score = np.fft.irfft((FG * (FK if reverse else np.conj(FK))).sum(axis=0), n)[:ns]
+        j_lo, j_hi = 0, ns - 1
+        if window is not None:
+            j_lo = max(0, int(np.floor(window[0] - s[0])))
+            j_hi = min(ns - 1, int(np.ceil(window[1] - s[0])))
+        j0 = np.arange(j_lo, j_hi + 1)
+        out[reverse] = (s[0] + j0, score[j0])
+    return out
+
+
+def _template_fft(body: BodyModel, nrow: int, tg0: float, ns: int, p: UnderwaterParams,
+                  cache: dict | None):
+    """The edge template on a strip of ``nrow`` rows from ``tg0``: its rows, the FFT
+    length and the transform of those rows (cached per geometry)."""
+    key = (nrow, tg0, ns)
+    if cache is not None and key in cache:
+        return cache[key]
+    L = body.length_px
     u = np.arange(0, int(np.ceil(L)) + 1)
     r = 0.5 * body.width(u.astype(float))
     use = r > p.template_r_px
@@ -314,16 +340,12 @@ def template_search(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
     np.add.at(K, (i_lo, u), wu)
     rows = np.flatnonzero(K.any(axis=1))
     n = _fast_len(ns + K.shape[1])
-    FG = np.fft.rfft(Gd[rows], n, axis=1)
-    FK = np.fft.rfft(K[rows], n, axis=1)
-    # station j0: sum_u K[u] Gd[j0 + u] (correlation), or Gd[j0 - u] (convolution)
-    score = np.fft.irfft((FG * (FK if reverse else np.conj(FK))).sum(axis=0), n)[:ns]
-    j_lo, j_hi = 0, ns - 1
-    if window is not None:
-        j_lo = max(0, int(np.floor(window[0] - s[0])))
-        j_hi = min(ns - 1, int(np.ceil(window[1] - s[0])))
-    j0 = np.arange(j_lo, j_hi + 1)
-    return s[0] + j0, score[j0]
+    out = (rows, n, np.fft.rfft(K[rows], n, axis=1))
+    if cache is not None:
+        if len(cache) > 16:
+            cache.clear()
+        cache[key] = out
+    return out
 
 
 def _fast_len(n: int) -> int:
