@@ -191,7 +191,10 @@ def _track_video(video_path: Path, camera: CameraModel, every: int, overlay, qui
         t_decoded = time.perf_counter()
         fix = camera.rectify   # a calibrated camera: measured in its rectified view
         pool = dec.pool if fix is None else [fix(f) for f in dec.pool]
-        bg = median_background(pool, BACKGROUND_POOL)
+        # the under-water measurement reads the silhouette's edges, never a
+        # background: only its size is needed there
+        bg = (median_background(pool, BACKGROUND_POOL) if medium != "water"
+              else np.zeros(pool[0].shape, np.float32))
         dec.pool = []
         del pool  # the background is built: the pool's frames are no longer needed
         t_bg = time.perf_counter()
