@@ -6,6 +6,9 @@ decoding, background, measurement, writing track.csv), on real video files:
 - the synthetic run of ``waterentry synth --scenario paper --seed 0`` (the
   shipped run's videos: on shore 280 frames, under water 160 frames, 1024 x
   1024 mp4v), rendered once to a temporary folder;
+- an under-water clip of the test corpus, ``waterentry synth --look random
+  --seed CORPUS_SEED`` (tuning range, family normal), rendered
+  once to the same folder;
 - a 1000-frame 1024 x 1024 mp4v video of the paper's body moving and pitching
   across a textured background with sensor noise (on shore; its poses are
   known, so it also gives the accuracy).
@@ -21,6 +24,7 @@ the time split and the accuracy.
 
 from __future__ import annotations
 
+import json
 import resource
 import subprocess
 import sys
@@ -35,6 +39,7 @@ SIZE = 1024
 MPP = 4.0
 REPEATS = 3
 TARGET = {"onshore": 0.7, "underwater": 0.5}
+CORPUS_SEED = 15  # a corpus clip of the tuning range, family normal (the body crosses the picture)
 
 
 def _pose(k: int):
@@ -119,6 +124,12 @@ def main() -> dict:
             "paper_underwater": _whole_command(run / "underwater.mp4", run / "run.toml",
                                                "underwater", tmp),
             "bench_onshore": _whole_command(path, tmp / "bench.toml", "onshore", tmp)}}
+        clip = tmp / "corpus"
+        subprocess.run(_console() + ["synth", str(clip), "--look", "random", "--seed",
+                                     str(CORPUS_SEED), "--quiet"], check=True)
+        video = json.loads((clip / "truth" / "clip.json").read_text())["clips"]["underwater"]
+        out["whole_command"]["corpus_underwater"] = _whole_command(
+            clip / video["video"], clip / "run.toml", "underwater", tmp)
         out.update(_measure(path))
         return out
 
