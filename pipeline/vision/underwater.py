@@ -137,12 +137,8 @@ class UnderwaterTracker:
         """The measurement seeded by the predicted ends, None unless it lies near them."""
         h, t = pred
         if self.settled >= self.p.settled_frames:
-            # the motion has settled the orientation: the predicted silhouette
-            # refined as it is; else the template about the prediction, the
-            # predicted orientation only; both where neither lands near it
-            det = self.measurer.measure_from(frame, h, t)
-            if det.head_px is not None and self._plausible(det, pred):
-                return det
+            # the motion has settled the orientation: the predicted one only,
+            # both again where it does not land near the prediction
             det = self.measure(frame, (h + t) / 2.0, h - t, head_prior=h, window=True,
                                single=True)
             if det.head_px is not None and self._plausible(det, pred):

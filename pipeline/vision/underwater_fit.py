@@ -51,17 +51,11 @@ class SilhouetteFit:
         self.body = body
         self.p = p
 
-    def refine(self, frame, c, e, s_t, scale: float | None = None) -> Silhouette | None:
-        """Pass 2 for one orientation (head toward +s) from tail station ``s_t``.
-
-        Without ``scale`` the shaped ends are first re-placed on the edges
-        (from a template placement); with it, the passes start from that
-        length scale as given (a prediction good to a pixel or two).
-        """
+    def refine(self, frame, c, e, s_t) -> Silhouette | None:
+        """Pass 2 for one orientation (head toward +s) from tail station ``s_t``."""
         p = self.p
         L = self.body.length_px
-        if scale is None:
-            s_t, scale = self._place_ends(frame, c, e, s_t)
+        s_t, scale = self._place_ends(frame, c, e, s_t)
         st = self.iterate(frame, c, e, s_t, scale, p.refine_iter, fix=False)
         if st is None:
             return None

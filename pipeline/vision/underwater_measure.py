@@ -83,30 +83,6 @@ class FrameMeasurer:
         # first on a tie (max keeps the first of equal keys)
         return max(dets, key=quality)
 
-    def measure_from(self, frame, head, tail) -> Detection:
-        """The silhouette refined straight from predicted ends (head and tail [px]).
-
-        No template search: the sub-pixel passes start from the predicted
-        axis, tail station and length (a track whose motion has settled its
-        orientation, predicted from its last two measurements); the
-        detection has no ``alt``. ``not_found`` where the passes find too
-        few edges, ``too_little_visible`` where the prediction leaves too
-        little of the body in view.
-        """
-        p = self.p
-        L = self.ctx.body.length_px
-        d = np.asarray(head, float) - np.asarray(tail, float)
-        length = float(np.hypot(*d))
-        if not length > 0:
-            return Detection(reason="not_found")
-        if visible_fraction(self.ctx, tail, head) < p.min_axis_fraction - p.view_slack:
-            return Detection(reason="too_little_visible")
-        c = 0.5 * (np.asarray(head, float) + np.asarray(tail, float))
-        o = self.fitter.refine(frame, c, d / length, -0.5 * length, length / L)
-        if o is None:
-            return Detection(reason="not_found")
-        return self._pick([o], float("nan"), np.asarray(head, float))
-
     def _stations(self, s, t, colv, Gr, window):
         """Best tail station and its score per orientation ``{reverse: (s_tail, score)}``."""
         p = self.p
