@@ -46,10 +46,13 @@ the cloud's. What stays is the geometry of the silhouette:
    the ends predicted from the last two measurements seed the measurement,
    kept only within ``plausible_L`` of the length of the prediction.
 
-The pieces: :mod:`~pipeline.vision.underwater_search` (steps 1-3 and the
-edge template), :mod:`~pipeline.vision.underwater_fit` (step 4),
-:mod:`~pipeline.vision.underwater_measure` (one frame: both orientations,
-flags), :mod:`~pipeline.vision.underwater_orient` (the motion rule), and
+The pieces: :mod:`~pipeline.vision.underwater_frame` (the filtered frames,
+filled by tiles where strips read them), :mod:`~pipeline.vision.underwater_search`
+(steps 1-3 and the edge template; the whole-frame search on a reduced grid),
+:mod:`~pipeline.vision.underwater_fit` (step 4),
+:mod:`~pipeline.vision.underwater_measure` (one frame: both orientations, or
+the predicted one once the motion has settled it; flags),
+:mod:`~pipeline.vision.underwater_orient` (the motion rule), and
 :class:`~pipeline.vision.underwater_params.UnderwaterParams` (every tuning
 constant); this module tracks in time.
 
