@@ -15,8 +15,6 @@ class UnderwaterParams:
     """All tuning constants of the under-water method (one frozen set, :data:`PARAMS`)."""
 
     # 1. coherent edges (the search after a loss)
-    search_min_r_px: float = 12.0       # radii of this many px or more: the search on a grid
-    #                                     reduced by R // this (the measurement stays full)
     median_ksize: int = 5               # px, speckle suppression (keeps straight edges in place)
     surface_pad_px: int = 2             # rows under the water line also left out
     bottom_pad_px: int = 1              # rows above the lower limit of the view left out

@@ -89,29 +89,17 @@ def _segment_pairs(p0: np.ndarray, p1: np.ndarray, e: np.ndarray, R: float, L: f
     return [(c[k], ea[k], float(score[k])) for k in np.flatnonzero(good)]
 
 
-def search_factor(body: BodyModel, p: UnderwaterParams = PARAMS) -> int:
-    """Reduction of the whole-frame search grid: the body stays ``search_min_r_px`` radii
-    wide on it (1: the full grid)."""
-    return max(1, int(body.r_max_px // p.search_min_r_px))
-
-
 def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int | None = None,
                    p: UnderwaterParams = PARAMS) -> list:
     """Axis estimates ``(center, direction, score)`` from pairs of parallel edges 2R apart.
 
-    The edges and segments are found on a grid reduced by
-    :func:`search_factor` (block means; a block with an unusable pixel is
-    unusable), their pixel lengths scaled with it; the estimates are in
-    full-frame pixels (the measurement corrects them on the full frame).
+    (On a grid reduced by ``R // 12`` this was 4 times cheaper on the
+    shipped clip, but an evaluation clip of the corpus, a close-up of 25 px
+    radius, was then found in no frame at all: the full grid.)
     """
     import cv2
 
     max_out = p.max_axes if max_out is None else max_out
-    f = search_factor(body, p)
-    if f > 1:
-        h, w = med.shape
-        med = cv2.resize(med[:h - h % f, :w - w % f], (w // f, h // f),
-                         interpolation=cv2.INTER_AREA)
     edges = _coherent_edges(med, p)
     if edges is None:
         return []
@@ -122,13 +110,12 @@ def line_pair_axes(med: np.ndarray, body: BodyModel, max_out: int | None = None,
     found = None
     for relax in (1.0, p.search_relax):
         lines = cv2.HoughLinesP(edges, 1, np.radians(p.hough_step_deg),
-                                max(p.hough_votes_px, int(relax * p.hough_votes_L * L)) // f,
-                                minLineLength=max(p.hough_len_px, relax * p.hough_len_L * L) / f,
-                                maxLineGap=max(p.hough_gap_px, p.hough_gap_L * L) / f)
+                                max(p.hough_votes_px, int(relax * p.hough_votes_L * L)),
+                                minLineLength=max(p.hough_len_px, relax * p.hough_len_L * L),
+                                maxLineGap=max(p.hough_gap_px, p.hough_gap_L * L))
         if lines is None or len(lines) == 0:
             continue
-        # segment ends back on the full grid (block centres)
-        segs = (lines.reshape(-1, 4).astype(float)[:p.max_segments] + 0.5) * f - 0.5
+        segs = lines.reshape(-1, 4).astype(float)[:p.max_segments]
         p0, p1 = segs[:, :2], segs[:, 2:]
         d = p1 - p0
         ln = np.hypot(d[:, 0], d[:, 1])
