@@ -46,10 +46,13 @@ the cloud's. What stays is the geometry of the silhouette:
    the ends predicted from the last two measurements seed the measurement,
    kept only within ``plausible_L`` of the length of the prediction.
 
-The pieces: :mod:`~pipeline.vision.underwater_search` (steps 1-3 and the
-edge template), :mod:`~pipeline.vision.underwater_fit` (step 4),
-:mod:`~pipeline.vision.underwater_measure` (one frame: both orientations,
-flags), :mod:`~pipeline.vision.underwater_orient` (the motion rule), and
+The pieces: :mod:`~pipeline.vision.underwater_frame` (the filtered frames,
+filled by tiles where strips read them), :mod:`~pipeline.vision.underwater_search`
+(steps 1-3 and the edge template; the whole-frame search on a reduced grid),
+:mod:`~pipeline.vision.underwater_fit` (step 4),
+:mod:`~pipeline.vision.underwater_measure` (one frame: both orientations, or
+the predicted one once the motion has settled it; flags),
+:mod:`~pipeline.vision.underwater_orient` (the motion rule), and
 :class:`~pipeline.vision.underwater_params.UnderwaterParams` (every tuning
 constant); this module tracks in time.
 
@@ -66,7 +69,8 @@ from pipeline.vision.body import Detection, FrameContext
 from pipeline.vision.underwater_measure import FrameMeasurer
 from pipeline.vision.underwater_orient import orient_by_motion, swap
 from pipeline.vision.underwater_params import PARAMS, UnderwaterParams
-from pipeline.vision.underwater_search import line_pair_axes, preprocess
+from pipeline.vision.underwater_frame import UnderwaterFrame, preprocess
+from pipeline.vision.underwater_search import line_pair_axes
 
 __all__ = ["UnderwaterTracker", "UnderwaterParams", "PARAMS", "orient_by_motion",
            "preprocess", "line_pair_axes"]
@@ -84,10 +88,13 @@ class UnderwaterTracker:
         self.last: list = []
         self.misses = 0        # sampled frames without a measurement since the last one
         self.lost: list = []   # the last measurements before the track was lost
+        self.settled = 0       # consecutive measurements moving nose first (by motion_min_px)
+        self.frame = UnderwaterFrame(ctx.image_shape, ctx.usable_rows, p)
 
-    def measure(self, med, gray, center, direction, head_prior=None, window=False) -> Detection:
+    def measure(self, frame: UnderwaterFrame, center, direction, head_prior=None, window=False,
+                single=False, gate=None) -> Detection:
         """One frame about an axis estimate (:meth:`FrameMeasurer.measure`)."""
-        return self.measurer.measure(med, gray, center, direction, head_prior, window)
+        return self.measurer.measure(frame, center, direction, head_prior, window, single, gate)
 
     def predict(self, k: int):
         return self._predict_from(self.last, k)
@@ -110,15 +117,16 @@ class UnderwaterTracker:
 
     def step(self, k: int, gray: np.ndarray) -> Detection:
         """Measure frame ``k`` (grey uint8): prediction first, else the line-pair search."""
-        med = preprocess(gray, self.ctx.usable_rows, self.p)
+        frame = self.frame.load(gray)
         if self._moving_stern_first():
             self._turn_round()
+            self.settled = 0
         pred = self.predict(k)
         if pred is not None:
-            det = self._from_prediction(med, gray, pred)
+            det = self._from_prediction(frame, pred)
             if det is not None:
-                return self._accept(k, det)
-        det = self._search(k, med, gray, pred)
+                return self._accept(k, det, predicted=True)
+        det = self._search(k, frame, pred)
         if det is not None:
             return self._accept(k, det)
         self.misses += 1
@@ -128,10 +136,17 @@ class UnderwaterTracker:
             self.lost, self.last = self.last, []
         return Detection(reason="not_found")
 
-    def _from_prediction(self, med, gray, pred) -> Detection | None:
+    def _from_prediction(self, frame, pred) -> Detection | None:
         """The measurement seeded by the predicted ends, None unless it lies near them."""
         h, t = pred
-        det = self.measure(med, gray, (h + t) / 2.0, h - t, head_prior=h, window=True)
+        if self.settled >= self.p.settled_frames:
+            # the motion has settled the orientation: the predicted one only,
+            # both again where it does not land near the prediction
+            det = self.measure(frame, (h + t) / 2.0, h - t, head_prior=h, window=True,
+                               single=True)
+            if det.head_px is not None and self._plausible(det, pred):
+                return det
+        det = self.measure(frame, (h + t) / 2.0, h - t, head_prior=h, window=True)
         if det.head_px is not None and not self._plausible(det, pred) \
                 and det.alt is not None and self._plausible(det.alt, pred):
             det = swap(det)
@@ -139,12 +154,13 @@ class UnderwaterTracker:
             return det
         return None
 
-    def _search(self, k: int, med, gray, pred) -> Detection | None:
+    def _search(self, k: int, frame, pred) -> Detection | None:
         """The best measurement on the line-pair axis estimates of the whole frame, or None."""
         best = None
-        for c, e, _ in line_pair_axes(med, self.ctx.body, p=self.p):
-            det = self.measure(med, gray, c, e, head_prior=None if pred is None else pred[0],
-                               window=False)
+        gate = self._search_gate(k, pred)
+        for c, e, _ in line_pair_axes(frame.full_med(), self.ctx.body, p=self.p):
+            det = self.measure(frame, c, e, head_prior=None if pred is None else pred[0],
+                               window=False, gate=gate)
             if det.head_px is None:
                 continue
             if pred is not None and len(self.last) >= 2 and not self._plausible(det, pred):
@@ -164,6 +180,29 @@ class UnderwaterTracker:
             if best is None or key > best[0]:
                 best = (key, det)
         return None if best is None else best[1]
+
+    def _search_gate(self, k: int, pred):
+        """The test of a template placement the search could keep (the rules of
+        :meth:`_search`, with ``gate_slack_L`` of the length for what the
+        refinement may still move), or None where any placement may be kept."""
+        p = self.p
+        L = self.ctx.body.length_px
+        tol = (p.plausible_L + p.gate_slack_L) * L
+        if pred is not None and len(self.last) >= 2:
+            ref, whole = pred, None
+        elif pred is None and self.lost:
+            # a body that may be whole (ok) is kept anywhere
+            ref, whole = self._predict_from(self.lost, k), p.whole - p.gate_view_slack
+        else:
+            return None
+
+        def gate(head, tail, visible) -> bool:
+            if whole is not None and visible >= whole:
+                return True
+            h, t = ref
+            return bool(np.hypot(*(head - h)) < tol and np.hypot(*(tail - t)) < tol
+                        or np.hypot(*(head - t)) < tol and np.hypot(*(tail - h)) < tol)
+        return gate
 
     def _moving_stern_first(self) -> bool:
         """The last two measurements moved backwards along their axis (by ``motion_min_px``).
@@ -196,11 +235,32 @@ class UnderwaterTracker:
         tol = self.p.plausible_L * self.ctx.body.length_px
         return bool(np.hypot(*(det.head_px - h)) < tol and np.hypot(*(det.tail_px - t)) < tol)
 
-    def _accept(self, k: int, det: Detection) -> Detection:
+    def _accept(self, k: int, det: Detection, predicted: bool = False) -> Detection:
         if det.ok or det.cg_from:
             other = None if det.alt is None or det.alt.head_px is None else (
                 det.alt.head_px, det.alt.tail_px)
+            self.settled = self.settled + 1 if predicted and self._nose_first(det) else 0
             self.last = self.last[-1:] + [(k, det.head_px, det.tail_px, other)]
             self.misses = 0
             self.lost = []
+        else:
+            self.settled = 0
         return det
+
+    def _nose_first(self, det: Detection) -> bool:
+        """``det`` moved nose first from the last measurement, by more than ``motion_min_px``
+        along its axis, with the same end in view (the point of :func:`orient_by_motion`)."""
+        if not self.last:
+            return False
+        _, h1, t1, _ = self.last[-1]
+        u = det.head_px - det.tail_px
+        if float((h1 - t1) @ u) <= 0:
+            return False
+        u = u / np.hypot(*u)
+        if det.cg_from == "nose_and_length":
+            move = det.head_px - h1
+        elif det.cg_from == "tail_and_length":
+            move = det.tail_px - t1
+        else:
+            move = 0.5 * ((det.head_px + det.tail_px) - (h1 + t1))
+        return float(move @ u) > self.p.motion_min_px

@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.vision.body import Detection, FrameContext, visible_fraction
-from pipeline.vision.strip import sample_strip
 from pipeline.vision.underwater_fit import Silhouette, SilhouetteFit, seen
 from pipeline.vision.underwater_params import PARAMS, UnderwaterParams
 from pipeline.vision.underwater_search import pair_axes, ridge, template_search
@@ -34,10 +33,21 @@ class FrameMeasurer:
         self.ctx = ctx
         self.p = p
         self.fitter = SilhouetteFit(ctx.body, p)
+        self._templates: dict = {}   # the edge template's transforms per strip geometry
 
-    def measure(self, med, gray, center, direction, head_prior=None, window=False) -> Detection:
+    def measure(self, frame, center, direction, head_prior=None, window=False,
+                single=False, gate=None) -> Detection:
         """Measure around an axis estimate; ``window``: the estimate is a prediction
-        (center = mid-point of predicted head and tail, direction tail -> head)."""
+        (center = mid-point of predicted head and tail, direction tail -> head).
+        ``frame`` is the :class:`~pipeline.vision.underwater_frame.UnderwaterFrame`.
+
+        ``single`` (with ``window``, a track whose motion has settled its
+        orientation): only the predicted orientation is refined, unless the
+        edge template prefers the other one; the detection has no ``alt``.
+        ``gate(head, tail, visible)``: a placement the caller could keep;
+        where neither orientation placed by the template passes it, nothing
+        is refined (``not_found``).
+        """
         p = self.p
         body = self.ctx.body
         L = body.length_px
@@ -48,14 +58,15 @@ class FrameMeasurer:
         s_half = p.predicted_half_L * L if window else L + 2 * R + p.search_pad_px
         t_half = p.strip_half_r * R + p.strip_pad_px
         # pass 1: template along the axis (both orientations)
-        S, s, t = sample_strip(med, (0, 0), c, e, (-s_half, s_half), t_half)
+        S, s, t = frame.strip("med", c, e, (-s_half, s_half), t_half)
         colv = np.isfinite(S).all(axis=0).astype(float)
         if colv.sum() < p.min_view_L * L:
             return Detection(reason="not_found")
         _, Gr = ridge(S, p)
         lines = pair_axes(Gr, t[0] + 0.5, s, colv, R, p)
         if not lines:
-            return self._measure_on(med, gray, c, e, s, t, colv, Gr, head_prior, window)
+            return self._measure_on(frame, c, e, s, t, colv, Gr, head_prior, window,
+                                    single, gate)
         dets = []
         for ab in lines:
             # re-sample on the corrected axis
@@ -63,10 +74,11 @@ class FrameMeasurer:
             c2 = c + ab[0] * n
             ang = np.arctan(ab[1])
             e2 = np.cos(ang) * e + np.sin(ang) * n
-            S, s, t = sample_strip(med, (0, 0), c2, e2, (-s_half, s_half), t_half)
+            S, s, t = frame.strip("med", c2, e2, (-s_half, s_half), t_half)
             colv = np.isfinite(S).all(axis=0).astype(float)
             _, Gr = ridge(S, p)
-            dets.append(self._measure_on(med, gray, c2, e2, s, t, colv, Gr, head_prior, window))
+            dets.append(self._measure_on(frame, c2, e2, s, t, colv, Gr, head_prior, window,
+                                         single, gate))
         # two axis lines (module doc, step 3): the better measurement, the
         # first on a tie (max keeps the first of equal keys)
         return max(dets, key=quality)
@@ -75,26 +87,33 @@ class FrameMeasurer:
         """Best tail station and its score per orientation ``{reverse: (s_tail, score)}``."""
         p = self.p
         L = self.ctx.body.length_px
-        res = {}
+        windows = {}
         for rv in (False, True):
-            win = None
+            windows[rv] = None
             if window:
                 # predicted tail at s = -L/2 (head toward +s)
                 st_pred = -0.5 * L if not rv else 0.5 * L
-                win = (st_pred - p.window_L * L, st_pred + p.window_L * L)
-            st, sc = template_search(self.ctx.body, Gr, t[0] + 0.5, s, colv, rv, win, p)
+                windows[rv] = (st_pred - p.window_L * L, st_pred + p.window_L * L)
+        res = {}
+        found = template_search(self.ctx.body, Gr, t[0] + 0.5, s, colv, windows, p,
+                                self._templates)
+        for rv, (st, sc) in found.items():
             if st.size == 0:
                 continue
             i = int(np.argmax(sc))
             res[rv] = (float(st[i]), float(sc[i]))
         return res
 
-    def _measure_on(self, med, gray, c, e, s, t, colv, Gr, head_prior, window) -> Detection:
+    def _measure_on(self, frame, c, e, s, t, colv, Gr, head_prior, window,
+                    single=False, gate=None) -> Detection:
         """Steps 4-6 on the strip sampled along axis (c, e)."""
         p = self.p
         L = self.ctx.body.length_px
         res = self._stations(s, t, colv, Gr, window)
         if not res:
+            return Detection(reason="not_found")
+        if gate is not None and not any(gate(*self._placed(c, e, r_, res[r_][0]))
+                                        for r_ in res):
             return Detection(reason="not_found")
         order = sorted(res, key=lambda r_: -res[r_][1])
         rv = order[0]
@@ -106,9 +125,14 @@ class FrameMeasurer:
                 rv = order[1]
                 margin = 1.0 / max(margin, 1e-9)
         # both orientations are measured: the motion along the track decides
-        # in the end (orient_by_motion), the profile and continuity here
+        # in the end (orient_by_motion), the profile and continuity here. A
+        # prediction (head toward +s) whose orientation the motion has
+        # settled and the template agrees with: that orientation only (the
+        # track keeps only a measurement near the predicted ends, which the
+        # other orientation's is not)
+        tried = (rv,) if single and window and rv is False else (rv, not rv)
         outs, short = [], 0
-        for r_ in (rv, not rv):
+        for r_ in tried:
             e_r = -e if r_ else e
             st_r = -res[r_][0] if r_ else res[r_][0]
             tail = c + st_r * e_r
@@ -117,12 +141,20 @@ class FrameMeasurer:
                 # (most of the time of a frame) moves the ends by pixels only
                 short += 1
                 continue
-            o = self.fitter.refine(gray, med, c, e_r, st_r)
+            o = self.fitter.refine(frame, c, e_r, st_r)
             if o is not None:
                 outs.append(o)
         if not outs:
-            return Detection(reason="too_little_visible" if short == 2 else "not_found")
+            return Detection(reason="too_little_visible" if short == len(tried) else "not_found")
         return self._pick(outs, margin, head_prior)
+
+    def _placed(self, c, e, reverse: bool, s_tail: float):
+        """Head, tail and visible fraction of the template's placement of one orientation."""
+        L = self.ctx.body.length_px
+        e_r = -e if reverse else e
+        tail = c + (-s_tail if reverse else s_tail) * e_r
+        head = tail + L * e_r
+        return head, tail, visible_fraction(self.ctx, tail, head)
 
     def _pick(self, outs: list, margin: float, head_prior) -> Detection:
         """The detection of the better orientation, carrying the other as ``alt``."""
