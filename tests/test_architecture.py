@@ -18,7 +18,6 @@ NUMERICS = ("pipeline.model", "pipeline.kinematics", "pipeline.sensors", "pipeli
 FILE_IO = ("pipeline.ioutil", "pipeline.tables", "pipeline.config", "pipeline.adapter",
            "pipeline.stages", "pipeline.commands", "pipeline.cli", "pipeline.studies",
            "pipeline.studies_report", "pipeline.report", "pipeline.vision", "pipeline.synth")
-ALLOWED: set = set()
 
 
 def module_name(path: Path) -> str:
@@ -66,11 +65,8 @@ def offending(parts, forbidden) -> list[str]:
     bad = []
     for part in parts:
         for f in sources(part):
-            me = module_name(f)
             for mod, name, line in imports(f):
-                if inside(mod, forbidden) and not inside(mod, [part]) \
-                        and not any(inside(me, [a]) and mod == b and name == n
-                                    for a, b, n in ALLOWED):
+                if inside(mod, forbidden) and not inside(mod, [part]):
                     bad.append(f"{f.relative_to(PKG.parent)}:{line} imports {mod}"
                                + (f".{name}" if name and not mod.endswith(name) else ""))
     return bad

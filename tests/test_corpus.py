@@ -170,12 +170,10 @@ def test_full_view_at_the_water_line_and_a_border():
         inside = ((p[:, 0] >= -0.5) & (p[:, 0] <= clip.width - 0.5)
                   & (p[:, 1] >= -0.5) & (p[:, 1] <= clip.height - 0.5))
         assert r["full_view"] == int(np.all(below & inside))
-    # the first frame wholly under water comes after the nose has crossed, and the
-    # stern face's upper corner (not the axis) decides: visible may be 1 before
+    # the first frame wholly under water comes after the nose has crossed
     fv = np.array([r["full_view"] for r in rows])
-    vis = np.array([r["visible"] for r in rows])
     k = int(np.argmax(fv))
-    assert k > 0 and vis[k - 1] <= 1.0 and fv[k - 1] == 0
+    assert k > 0 and fv[k - 1] == 0
     assert np.all(fv[k:] == 1)
 
 

@@ -17,8 +17,8 @@ import pandas as pd
 import pytest
 
 from pipeline.cli import main
-from pipeline.model import Body, EntryState, simulate
-from pipeline.synth.physics import physics_hydro
+from pipeline.model import Body, EntryState, HydroModel, simulate
+from pipeline.model.named import with_coefficients
 from test_validate import make_run
 
 TRUTH = {"crossflow_cd": 1.3, "added_mass_scale": 0.85}
@@ -62,7 +62,7 @@ def test_physics_truth_is_the_model_with_those_coefficients(physics_runs):
     th = math.radians(es["theta_deg"])
     start = EntryState(es["vx_ms"], es["vy_ms"], th, math.radians(es["omega_degs"]),
                        x_m=-0.92 * math.cos(th), y_m=0.92 * math.sin(th))
-    sim = simulate(body, start, 0.13, 1e-4, physics_hydro(TRUTH))
+    sim = simulate(body, start, 0.13, 1e-4, with_coefficients(HydroModel(), TRUTH))
     truth = pd.read_csv(run / "truth" / "underwater.csv")
     t = truth["t_s"].to_numpy()
     assert np.max(np.abs(np.interp(t, sim["t_s"], sim["theta_deg"])

@@ -47,7 +47,10 @@ def test_make_validate_on_a_fresh_clone_leaves_git_status_clean(tmp_path):
         digest = hashlib.sha256((clone / RUN / name).read_bytes()).hexdigest()
         assert digest == recorded[name], name
     # and a second run has nothing to render or recompute
+    mtimes = {n: (clone / RUN / n).stat().st_mtime_ns for n in ("onshore.mp4", "underwater.mp4")}
     r2 = subprocess.run(["make", "validate"], cwd=clone, env=env, capture_output=True, text=True,
                         timeout=300)
     assert r2.returncode == 0
+    assert "stages run: none;" in r2.stdout, r2.stdout[-2000:]
+    assert {n: (clone / RUN / n).stat().st_mtime_ns for n in mtimes} == mtimes
     assert _git("status", "--porcelain", "--untracked-files=no", cwd=clone).stdout == ""

@@ -75,7 +75,7 @@ def test_bad_coefficients_are_named():
         parse_assignments("pileup=0.5")
     with pytest.raises(ValueError, match="not NAME=VALUE"):
         parse_assignments("crossflow_cd")
-    with pytest.raises(ValueError, match="2 values for 2 cases|1 values for 2 cases"):
+    with pytest.raises(ValueError, match="axial_cd: 1 values for 2 cases"):
         simulate_batch(BODY, ENTRIES, 0.01, 1e-4, coefficients={"axial_cd": [0.1]})
     with pytest.raises(ValueError, match="added_mass_scale must be > 0"):
         HydroModel(added_mass_scale=0.0)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import shlex
+import shutil
 
 import numpy as np
 import pandas as pd
@@ -90,3 +91,35 @@ def test_entry_state_and_validate(rig_run, tmp_path):
     assert abs(es["omega_degs"] - tru["omega_degs"]) < 2.0
     html = (root / "reports" / name / "report.html").read_text(encoding="utf-8")
     assert "Camera calibration" in html and "calibration/onshore.json" in html
+
+
+def test_a_recalibration_into_the_same_file_reruns_the_camera_stages(rig_run, tmp_path):
+    # the calibration file is an input of the tracking and frame stages: a changed file
+    # (same name) changes their keys, the video and run.toml unchanged
+    from pipeline.stages import Options
+    from pipeline.stages import catalog as C
+    from pipeline.stages import frames, track
+    from pipeline.stages.runner import Runner
+
+    run = tmp_path / "run"
+    shutil.copytree(rig_run, run)
+    cfg = load_run(run)
+    paths = C.Paths.for_run(cfg.root, tmp_path)
+    runner = Runner(paths.processed, paths.root, quiet=True)
+    opts = Options(quiet=True)
+
+    def keys():
+        sts = [*track.stages(cfg, paths, opts), *frames.stages(cfg, paths, opts)]
+        return {st.name: runner.key(st) for st in sts
+                if st.name in ("track_onshore", "frame_onshore")}
+
+    paths.p(C.track("onshore")).parent.mkdir(parents=True, exist_ok=True)
+    paths.p(C.track("onshore")).write_text("frame\n")
+    before = keys()
+    assert set(before) == {"track_onshore", "frame_onshore"}
+    doc = json.loads(cfg.camera("onshore").calibration.read_text())
+    doc["reprojection_rms_px"] = float(doc["reprojection_rms_px"]) + 0.01
+    cfg.camera("onshore").calibration.write_text(json.dumps(doc))
+    runner = Runner(paths.processed, paths.root, quiet=True)    # no hash cached
+    after = keys()
+    assert all(after[k] != before[k] for k in before)

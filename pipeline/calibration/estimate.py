@@ -44,12 +44,11 @@ STEP_TOL = 1e-5           # a refit whose next step moves no multiplier more tha
 @dataclass
 class Fit:
     """The least-squares estimate: multipliers x, the stacked residuals and Jacobian
-    at x, each run's chi^2 there, and what least_squares said."""
+    at x, and what least_squares said."""
 
     x: np.ndarray
     r: np.ndarray
     jac: np.ndarray
-    run_chi2: list
     nfev: int
     status: int
     message: str
@@ -84,8 +83,7 @@ def fit(evaluate, n_runs: int, x0, lower, upper) -> Fit:
     evals, r, j = at(res.x)
     sizes = [e[0].shape[1] for e in evals]
     edges = np.cumsum([0, *sizes])
-    chi = [float(e[0][0] @ e[0][0]) for e in evals]
-    return Fit(np.asarray(res.x, float), r, j, chi, int(res.nfev), int(res.status),
+    return Fit(np.asarray(res.x, float), r, j, int(res.nfev), int(res.status),
                str(res.message), [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])])
 
 
@@ -149,8 +147,7 @@ def uncertainty(jac: np.ndarray, r: np.ndarray, x: np.ndarray, names, lower=None
     cond = float(sv.max() / sv.min()) if sv.size and sv.min() > 0 else float("inf")
     return {"chi2": chi2, "dof": dof, "s2": s2, "cov": cov, "std": std, "ci95": ci,
             "corr": corr, "singular_values": sv, "condition": cond,
-            "direction_std": dir_std, "directions": vt,
-            "identifiable": identifiable, "reason": reason, "t_quantile": tq}
+            "identifiable": identifiable, "reason": reason}
 
 
 def _fmt(v: float) -> str:

@@ -1,6 +1,7 @@
 """Validate many runs as Dask tasks and write one report across them.
 
-Every run's validate stages run as one task: on a LocalCluster of --workers
+Every run's validate stages run as Dask tasks (each camera's tracking a task of
+its own, then the rest of the run on their outcomes): on a LocalCluster of --workers
 worker processes (default: the usable cores), or on an existing Dask
 scheduler (--scheduler tcp://HOST:PORT; the run folders and ROOT must then be
 on storage the workers share). Each run keeps its own cache under

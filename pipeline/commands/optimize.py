@@ -24,7 +24,7 @@ from pipeline import studies
 from pipeline.commands.sweep import (add_common, allow_negative_lists, check_alphas, check_out_dir,
                                      float_list, setup_from_args)
 from pipeline.errors import InputError
-from pipeline.commands.tasks import add_task_options, task_client
+from pipeline.commands.tasks import add_task_options, check_workers, task_client
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -58,8 +58,7 @@ def run(args) -> int:
         raise InputError(f"--T: the horizon must be > 0 s, got {args.T}")
     if not (args.tol > 0):
         raise InputError(f"--tol: the accuracy must be > 0 rad/s, got {args.tol}")
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers: needs at least 1, got {args.workers}")
+    check_workers(args)
     if args.grid != 0 and args.grid < 3:
         raise InputError(f"--grid: needs at least 3 points (or 0 to skip), got {args.grid}")
     setup = setup_from_args(args, default_dt_s=studies.OPTIMIZE_DT_S)

@@ -81,7 +81,7 @@ class Params:
     lateral area ahead of the CG. Built by :func:`make_params`; ``tables`` and
     ``hydro`` are shared by all cases. The named coefficients
     (:mod:`pipeline.model.named`) may differ per case: eta_cdc and cd0 (strip
-    viscous loads), am_scale (added-mass scale), pileup (Wagner factor);
+    viscous loads), added_mass_scale, pileup (Wagner factor);
     a value every case shares is a float.
     """
 
@@ -98,21 +98,22 @@ class Params:
     xi_c_full: object = 0.0
     eta_cdc: object = None
     cd0: object = None
-    am_scale: object = None
+    added_mass_scale: object = None
     pileup: object = None
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self):
         h = self.hydro
         for name, value in (("eta_cdc", h.eta_cdc), ("cd0", h.cd0),
-                            ("am_scale", h.added_mass_scale), ("pileup", h.pileup)):
+                            ("added_mass_scale", h.added_mass_scale), ("pileup", h.pileup)):
             if getattr(self, name) is None:
                 setattr(self, name, float(value))
         # per-case constants of the right-hand side, computed once
         self.kpi = self.rho * math.pi                 # sectional added mass / R^2 (buoyancy)
         # the added-mass scale enters only when some case differs from 1: the
         # default runs keep their operations and their bits
-        self.scaled_am = not (isinstance(self.am_scale, float) and self.am_scale == 1.0)
+        self.scaled_am = not (isinstance(self.added_mass_scale, float)
+                               and self.added_mass_scale == 1.0)
         self.mg = self.m * self.g
         self.r2_base = self.tables.section_r2_scalar(0.0)       # R_b^2 of the stern [m^2]
         self.l_nose = nose_length(self.tables.shape) if self.hydro.entry_model == "wagner" else 0.0
@@ -233,7 +234,7 @@ def derivative(t, state, p: Params, xp=NP):
     dl22, dl26, dl66 = added_mass_rates(r2a, da, r2b, db, a - xcg, b - xcg, p.kpi)   # Eq. 14
     fx, fy, mth = gravity_buoyancy_loads(p.mg, p.g, l22, l26, s, c)            # Eqs. 4-6, 19
     if p.scaled_am:                 # added-mass scale: every added-mass term, not the buoyancy
-        k = p.am_scale
+        k = p.added_mass_scale
         l22, l26, l66, dl22, dl26, dl66 = (k * v for v in (l22, l26, l66, dl22, dl26, dl66))
     if hv.viscous != "none":
         if hv.viscous == "strip":
@@ -246,7 +247,7 @@ def derivative(t, state, p: Params, xp=NP):
         mth = mth + vm
     if hv.base_term and hv.added_mass:                 # full immersion: the stern's base term
         by, bm = base_loads(p.r2_base, u, w, om, xcg,
-                            p.kpi * p.am_scale if p.scaled_am else p.kpi)
+                            p.kpi * p.added_mass_scale if p.scaled_am else p.kpi)
         full = (a <= 0.0) & (b >= p.length_m) if xp.batch else (a <= 0.0 and b >= p.length_m)
         fy = fy + xp.where(full, by, 0.0)
         mth = mth + xp.where(full, bm, 0.0)
@@ -354,10 +355,6 @@ def make_params(bodies, entries, hydro: HydroModel, xp=NP, coefficients=None):
     return p, state
 
 
-_PARAM_OF = {"eta_cdc": "eta_cdc", "cd0": "cd0", "added_mass_scale": "am_scale",
-             "pileup": "pileup"}
-
-
 def _coefficient_columns(coefficients, n: int, col) -> dict:
     """{Params field: column} of the per-case named coefficients."""
     from pipeline.model.named import coefficient
@@ -368,7 +365,7 @@ def _coefficient_columns(coefficients, n: int, col) -> dict:
         vals = np.atleast_1d(np.asarray(vals, float))
         if vals.shape != (n,):
             raise ValueError(f"coefficient {name}: {vals.size} values for {n} cases")
-        out[_PARAM_OF[c.field]] = col([c.check(float(v)) for v in vals])
+        out[c.field] = col([c.check(float(v)) for v in vals])
     return out
 
 

@@ -45,7 +45,9 @@ class NamedCoefficient:
 
     def check(self, value) -> float:
         """``value`` as a float inside the bounds, else ValueError naming the coefficient."""
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, bool):
+            raise ValueError(f"{self.name} must be a number, got {value!r}")
+        if not isinstance(value, (int, float)):
             try:
                 value = float(value)
             except (TypeError, ValueError):
@@ -125,10 +127,6 @@ def parse_assignments(text: str) -> dict[str, float]:
     if not out:
         raise ValueError("no coefficient given")
     return out
-
-
-def defaults() -> dict[str, float]:
-    return {n: c.default for n, c in COEFFICIENTS.items()}
 
 
 def coefficient_values(hydro: HydroModel) -> dict[str, float]:

@@ -204,6 +204,13 @@ def run_inputs(cfg: RunConfig) -> dict[str, Path]:
     return files
 
 
+def camera_files(cfg: RunConfig, name: str) -> dict[str, Path]:
+    """The files a camera's stages read: its video, and its calibration when it has one
+    (hashed into the stages' keys: a recalibration into the same file reruns them)."""
+    cam = cfg.camera(name)
+    return {"video": cam.video, **({"calibration": cam.calibration} if cam.calibration else {})}
+
+
 def camera_slice(cfg: RunConfig, name: str) -> dict:
     """The configuration a camera's stages depend on."""
     cam = dataclasses.asdict(cfg.camera(name))

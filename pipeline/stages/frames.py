@@ -75,7 +75,7 @@ def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
 
         def run(n=name, o=dest, t=track_csv):
             write_bytes(o, overlay_png(cfg, n, t))
-        out.append(Stage(f"frame_{name}", {"video": cfg.camera(name).video, "track": track_csv},
+        out.append(Stage(f"frame_{name}", {**C.camera_files(cfg, name), "track": track_csv},
                          C.camera_slice(cfg, name), ["pipeline.vision", *C.STAGE_CODE],
                          {"frame": dest}, run))
     return out

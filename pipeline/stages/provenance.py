@@ -13,7 +13,8 @@ from pipeline.stages.runner import Runner, clean_json, code_version, module_sour
 
 ALL_MODULES = ["pipeline.model", "pipeline.vision", "pipeline.kinematics", "pipeline.sensors",
                "pipeline.compare", "pipeline.uncertainty", "pipeline.report", "pipeline.stages",
-               "pipeline.config", "pipeline.adapter", "pipeline.tables"]
+               "pipeline.config", "pipeline.adapter", "pipeline.tables", "pipeline.cfc",
+               "pipeline.onset"]
 
 LIBRARIES = ("numpy", "scipy", "pandas", "matplotlib", "opencv-python-headless", "mcap",
              "mcap-ros2-support")

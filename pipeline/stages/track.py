@@ -56,6 +56,6 @@ def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:
 
         def run(n=name, o=dest):
             write_csv(o, track_camera(cfg, n, quiet=opts.quiet))
-        out.append(Stage(stage_name(name), {"video": cfg.camera(name).video},
+        out.append(Stage(stage_name(name), C.camera_files(cfg, name),
                          C.camera_slice(cfg, name), MODULES, {"track": dest}, run))
     return out

@@ -14,6 +14,7 @@ from pipeline.errors import InputError
 from pipeline.ioutil import write_csv, write_json
 from pipeline.model import control
 from pipeline.model.conventions import slope_to_aero
+from pipeline.parallel import default_workers as parallel_default_workers
 from pipeline.parallel import map_chunks
 from pipeline.progress import Progress
 from pipeline.studies.cases import CaseSet, simulate_cases, summarise
@@ -140,13 +141,7 @@ class ObjectivePool:
 
 def default_workers() -> int:
     """Worker processes for the optimisation: the usable cores, at most 2."""
-    import os
-
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:
-        n = os.cpu_count() or 1
-    return max(1, min(2, n))
+    return min(2, parallel_default_workers())
 
 
 def run_optimize(setup: StudySetup, alphas_deg: list[float], T_s: float = 0.2,

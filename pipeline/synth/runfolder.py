@@ -118,9 +118,14 @@ def run_toml(sc: Scenario, peaks: dict, accel_format: str) -> str:
                                           sensor_from_tail_m=sc.sensor_from_tail_m,
                                           entry_log_time_ns=ENTRY_LOG_TIME_NS))
     physics = sc.options.get("physics_truth") or {}
-    # a pile-up factor only acts with Wagner's entry model: the run is simulated with it
-    out += _section("simulation", dict(SIMULATION, entry_model="wagner") if "pileup" in physics
-                    else SIMULATION)
+    sim = SIMULATION
+    if physics:          # the run is simulated with the entry model its truth was made with
+        from pipeline.synth.physics import physics_hydro
+
+        entry_model = physics_hydro(physics).entry_model
+        if entry_model != "geometric":
+            sim = dict(SIMULATION, entry_model=entry_model)
+    out += _section("simulation", sim)
     if sc.published:
         ref = dict(PAPER_REFERENCE)
         es = PAPER_ENTRY_REF

@@ -159,8 +159,8 @@ def calibrate_intrinsics(views: list[tuple[str, np.ndarray]], board: Board,
                          image_size) -> Intrinsics:
     """``cv2.calibrateCameraExtended`` over the views (name, corners), k3 fixed at 0."""
     if len(views) < 3:
-        raise CalibrationError(f"only {len(views)} usable views of the board; at least "
-                               f"{MIN_VIEWS} are needed")
+        raise CalibrationError(f"only {len(views)} usable views of the board; a calibration "
+                               f"needs at least 3 (and {MIN_VIEWS} to pass its quality gate)")
     obj = [board.object_points() for _ in views]
     img = [c.reshape(-1, 1, 2).astype(np.float32) for _, c in views]
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
@@ -537,8 +537,6 @@ def load_calibration(path: str | Path) -> tuple[Calibration, dict]:
         size = tuple(int(v) for v in doc["image_size"])
         h = np.array(doc["plane"]["homography_mm_to_normalised"], float).reshape(3, 3)
     except (KeyError, TypeError, ValueError) as exc:
-        if isinstance(exc, CalibrationError):
-            raise
         raise CalibrationError(f"{path}: calibration file lacks or garbles {exc}") from None
     if not (np.all(np.isfinite(k)) and np.all(np.isfinite(dist)) and np.all(np.isfinite(h))):
         raise CalibrationError(f"{path}: calibration holds NaN or infinite numbers")
