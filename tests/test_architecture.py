@@ -97,6 +97,19 @@ def test_import_contract(rule):
     assert offending(parts, forbidden) == []
 
 
+# OpenCV is vision's; the synthetic runs render their videos and chessboards with it too.
+CV2_OWNERS = ("pipeline.vision", "pipeline.synth")
+
+
+def test_only_vision_and_synth_import_cv2():
+    others = sorted({module_name(f).split(".")[1] for f in PKG.rglob("*.py")
+                     if not inside(module_name(f), CV2_OWNERS) and module_name(f) != "pipeline"})
+    assert "stages" in others and "report" in others
+    assert offending([f"pipeline.{p}" for p in others], ["cv2"]) == []
+    # the rule sees the imports it forbids: the owners do import cv2
+    assert offending(list(CV2_OWNERS), ["cv2"])
+
+
 def test_the_checker_sees_imports_inside_functions(tmp_path):
     # the oracle for the checker itself: late and package-level imports are all found
     f = tmp_path / "probe.py"

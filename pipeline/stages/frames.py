@@ -15,31 +15,13 @@ from pipeline.errors import InputError
 from pipeline.ioutil import write_bytes
 from pipeline.stages import catalog as C
 from pipeline.stages.runner import Stage
+from pipeline.vision.images import png_bytes, side_by_side
 from pipeline.vision.overlay import draw_track_row
 from pipeline.vision.video import FrameReader
 
 
-def side_by_side(left, right, gap: int = 8):
-    """Two colour images on one canvas, the same height, a white gap between them."""
-    import cv2
-    import numpy as np
-
-    h = max(left.shape[0], right.shape[0])
-
-    def fit(im):
-        f = h / im.shape[0]
-        return cv2.resize(im, (max(1, round(im.shape[1] * f)), h), interpolation=cv2.INTER_AREA)
-    a, b = fit(left), fit(right)
-    out = np.full((h, a.shape[1] + gap + b.shape[1], 3), 255, np.uint8)
-    out[:, :a.shape[1]] = a
-    out[:, a.shape[1] + gap:] = b
-    return out
-
-
 def overlay_png(cfg: RunConfig, name: str, track_csv: Path) -> bytes:
     """PNG bytes of the camera's chosen frame with its track row drawn."""
-    import cv2
-
     cam = cfg.camera(name)
     df = C.read_track_csv(track_csv, f"{name} track")
     rows = df[df["ok"] == 1]
@@ -60,10 +42,10 @@ def overlay_png(cfg: RunConfig, name: str, track_csv: Path) -> bytes:
     drawn = draw_track_row(img, row, cfg.vehicle.cg_from_tail_m / cfg.vehicle.length_m)
     if cam.calibration is not None:  # the raw frame beside the rectified one
         drawn = side_by_side(raw, drawn)
-    ok, buf = cv2.imencode(".png", drawn)
-    if not ok:
-        raise InputError(f"{track_csv}: cannot encode the overlay frame")
-    return buf.tobytes()
+    try:
+        return png_bytes(drawn)
+    except ValueError:
+        raise InputError(f"{track_csv}: cannot encode the overlay frame") from None
 
 
 def stages(cfg: RunConfig, paths: C.Paths, opts) -> list[Stage]:

@@ -9,10 +9,9 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-import numpy as np
-
 from pipeline.config import RunConfig
 from pipeline.vision.calibrate import load_calibration
+from pipeline.vision.images import png_rgb
 from pipeline.errors import InputError
 from pipeline.ioutil import read_json
 from pipeline.stages import catalog as C
@@ -21,17 +20,12 @@ from pipeline.tables import read_csv
 
 
 def _read_png_rgb(path: Path, max_px: int = 640):
-    import cv2
-
-    img = cv2.imdecode(np.frombuffer(path.read_bytes(), np.uint8), cv2.IMREAD_COLOR)
-    if img is None:
-        raise InputError(f"{path}: not a readable PNG image")
-    h, w = img.shape[:2]
-    if max(h, w) > max_px:  # the report shows it a few inches wide
-        f = max_px / max(h, w)
-        img = cv2.resize(img, (max(1, round(w * f)), max(1, round(h * f))),
-                         interpolation=cv2.INTER_AREA)
-    return img[:, :, ::-1].copy()
+    """A frame PNG as RGB, at most ``max_px`` wide or high (the report shows it a few
+    inches wide)."""
+    try:
+        return png_rgb(path.read_bytes(), max_px)
+    except ValueError as exc:
+        raise InputError(f"{path}: {exc}") from None
 
 
 def _mc(paths: C.Paths) -> dict | None:
@@ -157,5 +151,5 @@ def stage(cfg: RunConfig, paths: C.Paths) -> Stage:
     return Stage("report", inputs, {"name": cfg.name, "description": cfg.description,
                                     "synthetic": cfg.synthetic,
                                     "reference": dataclasses.asdict(cfg.reference)},
-                 ["pipeline.report", *C.STAGE_CODE], {"html": html, "pdf": pdf},
-                 run)
+                 ["pipeline.report", "pipeline.vision.images", *C.STAGE_CODE],
+                 {"html": html, "pdf": pdf}, run)

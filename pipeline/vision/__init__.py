@@ -44,6 +44,9 @@ Library API
     Draw axis, head (red), tail (blue) and CG (yellow) on a frame (BGR copy);
     ``row`` is a row of the track table. The report uses it for one frame
     per camera.
+``side_by_side(left, right)``, ``png_bytes(img)``, ``png_rgb(data, max_px=None)``
+    Still images for the documents (:mod:`pipeline.vision.images`): two
+    views on one canvas, a frame as PNG bytes and PNG bytes as RGB.
 ``read_frame(video_path, index, gray=False)``
     Frame ``index`` counted from the start of the file (no seeking), to draw
     a row of ``track.csv`` on the very frame it was measured on.
@@ -61,9 +64,11 @@ pieces), :mod:`pipeline.vision.underwater` (the under-water method),
 """
 
 from pipeline.vision.camera import CameraModel, looks_from_below
+from pipeline.vision.images import png_bytes, png_rgb, side_by_side
 from pipeline.vision.overlay import draw_detection, draw_track_row
 from pipeline.vision.track import COLUMNS, EXTRA_COLUMNS, track_frames, track_video
 from pipeline.vision.video import read_frame
 
 __all__ = ["COLUMNS", "EXTRA_COLUMNS", "CameraModel", "draw_detection", "draw_track_row",
-           "looks_from_below", "read_frame", "track_frames", "track_video"]
+           "looks_from_below", "png_bytes", "png_rgb", "read_frame", "side_by_side",
+           "track_frames", "track_video"]
