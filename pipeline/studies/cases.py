@@ -111,18 +111,22 @@ def case_name(alpha0_deg: float, omega0_degs: float) -> str:
 
 
 def simulate_cases(setup: StudySetup, alpha0_deg, omega0_degs, t_end_s: float,
-                   names: list[str] | None = None) -> CaseSet:
+                   names: list[str] | None = None, client=None) -> CaseSet:
     """Integrate N entry cases in one call (batch integrator from BATCH_MIN_CASES cases).
 
     alpha0_deg, omega0_degs : arrays (N,), initial angle of attack [deg] and
-    pitch rate [deg/s] in the slope convention; t_end_s [s].
+    pitch rate [deg/s] in the slope convention; t_end_s [s]. With a Dask
+    ``client`` the cases are cut into tasks on it (the same values).
     """
     a0 = np.atleast_1d(np.asarray(alpha0_deg, float))
     w0 = np.atleast_1d(np.asarray(omega0_degs, float))
-    a0, w0 = np.broadcast_arrays(a0, w0)
-    a0, w0 = a0.copy(), w0.copy()
+    a0, w0 = (v.copy() for v in np.broadcast_arrays(a0, w0))
     if names is None:
         names = [case_name(a, w) for a, w in zip(a0, w0)]
+    if client is not None:
+        return concat_cases(map_chunks(client, simulate_cases, a0.size,
+                                       lambda i, j: (setup, a0[i:j], w0[i:j], t_end_s,
+                                                     names[i:j])))
     res = _call_model(setup, a0, w0, t_end_s)
     return _caseset_from_model(res, a0, w0, names)
 
@@ -140,18 +144,6 @@ def concat_cases(parts: list[CaseSet]) -> CaseSet:
                    names=[n for p in parts for n in p.names],
                    extra={k: np.concatenate([p.extra[k] for p in parts]) for k in first.extra},
                    t_overturn_s=opt("t_overturn_s"), overturn_dir_model=opt("overturn_dir_model"))
-
-
-def simulate_cases_on(client, setup: StudySetup, alpha0_deg, omega0_degs, t_end_s: float,
-                      names: list[str] | None = None) -> CaseSet:
-    """:func:`simulate_cases` cut into Dask tasks on ``client`` (the same values)."""
-    a0 = np.atleast_1d(np.asarray(alpha0_deg, float))
-    w0 = np.atleast_1d(np.asarray(omega0_degs, float))
-    a0, w0 = (v.copy() for v in np.broadcast_arrays(a0, w0))
-    names = names or [case_name(a, w) for a, w in zip(a0, w0)]
-    parts = map_chunks(client, simulate_cases, a0.size,
-                       lambda i, j: (setup, a0[i:j], w0[i:j], t_end_s, names[i:j]))
-    return concat_cases(parts)
 
 
 def model_body(setup: StudySetup):

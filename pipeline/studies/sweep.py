@@ -11,7 +11,7 @@ import numpy as np
 from pipeline import studies_report as rep
 from pipeline.errors import InputError
 from pipeline.ioutil import write_json
-from pipeline.studies.cases import CaseSet, simulate_cases, simulate_cases_on, summarise
+from pipeline.studies.cases import CaseSet, simulate_cases, summarise
 from pipeline.studies.output import (_clean_out, _plot_cases, _provenance, _provenance_block,
                                      _write_cases_and_summary)
 from pipeline.studies.setup import StudySetup
@@ -48,8 +48,7 @@ def run_sweep(setup: StudySetup, kind: str, values: list[float], alpha0_deg: flo
         a0, w0 = np.full_like(v, alpha0_deg), v
     if np.any(np.abs(a0) >= 90):
         raise InputError(f"initial angles of attack must be within (-90, 90) deg, got {values}")
-    cs = (simulate_cases(setup, a0, w0, t_end_s) if client is None
-          else simulate_cases_on(client, setup, a0, w0, t_end_s))
+    cs = simulate_cases(setup, a0, w0, t_end_s, client=client)
     return SweepResult(setup=setup, kind=kind, values=list(map(float, values)), t_end_s=t_end_s,
                        cases=cs, summary=summarise(cs))
 
