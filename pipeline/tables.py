@@ -8,7 +8,7 @@ from pipeline.errors import InputError
 
 
 def read_csv(path: Path, what: str, columns: tuple[str, ...] = ()):
-    """A CSV file as a DataFrame; InputError when missing, unreadable, lacking
+    """A CSV file as a DataFrame; InputError when missing, empty, unreadable, lacking
     ``columns`` or without rows."""
     import pandas as pd
 
@@ -17,6 +17,8 @@ def read_csv(path: Path, what: str, columns: tuple[str, ...] = ()):
         raise InputError(f"{path}: {what} not found")
     try:
         df = pd.read_csv(path)
+    except pd.errors.EmptyDataError:
+        raise InputError(f"{path}: {what} is empty") from None
     except (OSError, ValueError, UnicodeDecodeError) as exc:
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise InputError(f"{path}: {what} cannot be read as CSV ({msg})") from None

@@ -18,26 +18,11 @@ from pipeline.ioutil import write_json
 from pipeline.kinematics import entry_state_from_track
 from pipeline.stages import catalog as C
 from pipeline.stages.runner import Stage, clean_json
+from pipeline.tables import read_csv
 
 REQUIRED = ("t_s", "frame", "head_x_mm", "head_y_mm", "tail_x_mm", "tail_y_mm", "ok")
 MC_KEYS = ("vx_ms", "vy_ms", "omega_degs", "theta_deg")
 _OK_VALUES = {"1": True, "0": False, "true": True, "false": False, "1.0": True, "0.0": False}
-
-
-def _read_track_frame(path: Path):
-    import pandas as pd
-
-    if not path.is_file():
-        raise InputError(f"{path}: track not found")
-    try:
-        df = pd.read_csv(path)
-    except pd.errors.EmptyDataError:
-        raise InputError(f"{path}: track is empty") from None
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise InputError(f"{path}: not a readable CSV track ({msg})") from None
-    df.columns = [str(c).strip() for c in df.columns]
-    return df
 
 
 def read_track(path: Path):
@@ -49,7 +34,8 @@ def read_track(path: Path):
     import pandas as pd
 
     path = Path(path)
-    df = _read_track_frame(path)
+    df = read_csv(path, "track")
+    df.columns = [str(c).strip() for c in df.columns]
     cols = list(df.columns)
     missing = [c for c in REQUIRED if c not in cols]
     if missing:
@@ -58,8 +44,6 @@ def read_track(path: Path):
                 f"must be in mm") if px else ""
         raise InputError(f"{path}: unknown track columns: missing {', '.join(missing)} "
                          f"(found {', '.join(cols[:12]) or 'none'}){unit}")
-    if len(df) == 0:
-        raise InputError(f"{path}: track has a header but no rows")
     for c in REQUIRED:
         if c == "ok":
             continue
