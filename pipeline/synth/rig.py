@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from pipeline.vision.calibrate import local_scale_mm_per_px
+
 
 def _rot(axis: int, deg: float) -> np.ndarray:
     c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
@@ -84,13 +86,9 @@ class RigCamera:
         return c[:2] + s[:, None] * d[:, :2]
 
     def local_scale_mm_per_px(self, uv) -> np.ndarray:
-        """Plane millimetres per pixel around pixels (N, 2): sqrt of the area ratio."""
-        uv = np.asarray(uv, float).reshape(-1, 2)
-        p0 = self.plane_points(uv)
-        px = self.plane_points(uv + [0.5, 0.0])
-        py = self.plane_points(uv + [0.0, 0.5])
-        jx, jy = (px - p0) / 0.5, (py - p0) / 0.5
-        return np.sqrt(np.abs(jx[:, 0] * jy[:, 1] - jx[:, 1] * jy[:, 0]))
+        """Plane millimetres per pixel around pixels (N, 2): the calibration's measure
+        (:func:`pipeline.vision.calibrate.local_scale_mm_per_px`) on the true mapping."""
+        return local_scale_mm_per_px(self.plane_points, uv)
 
 
 def look_at_plane(width: int, height: int, hfov_deg: float, target_mm=(0.0, 0.0),

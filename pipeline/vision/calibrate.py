@@ -252,6 +252,16 @@ def _apply_h(h: np.ndarray, xy) -> np.ndarray:
     return p[:, :2] / p[:, 2:3]
 
 
+def local_scale_mm_per_px(to_plane, uv) -> np.ndarray:
+    """Plane millimetres per pixel around pixels ``uv`` (N, 2) of a pixels -> plane [mm]
+    mapping ``to_plane``: the square root of its Jacobian's determinant (the area
+    ratio), by differences over half a pixel."""
+    uv = np.asarray(uv, float).reshape(-1, 2)
+    p0, px, py = (to_plane(uv + d) for d in ([0, 0], [0.5, 0], [0, 0.5]))
+    jx, jy = (px - p0) / 0.5, (py - p0) / 0.5
+    return np.sqrt(np.abs(jx[:, 0] * jy[:, 1] - jx[:, 1] * jy[:, 0]))
+
+
 @dataclass(frozen=True)
 class Calibration:
     """Pixels <-> plane millimetres of one calibrated camera."""
@@ -271,11 +281,8 @@ class Calibration:
         return distort_normalised(_apply_h(self.homography, xy), self.k, self.dist)
 
     def local_scale_mm_per_px(self, uv) -> np.ndarray:
-        """Plane millimetres per pixel around pixels (N, 2): sqrt of the area ratio."""
-        uv = np.asarray(uv, float).reshape(-1, 2)
-        p0, px, py = (self.image_to_plane(uv + d) for d in ([0, 0], [0.5, 0], [0, 0.5]))
-        jx, jy = (px - p0) / 0.5, (py - p0) / 0.5
-        return np.sqrt(np.abs(jx[:, 0] * jy[:, 1] - jx[:, 1] * jy[:, 0]))
+        """Plane millimetres per pixel around pixels (N, 2) (:func:`local_scale_mm_per_px`)."""
+        return local_scale_mm_per_px(self.image_to_plane, uv)
 
 
 @dataclass(frozen=True)
