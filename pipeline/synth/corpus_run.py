@@ -69,23 +69,12 @@ def run_toml(clips: list[Clip], command: str) -> str:
 
 def write_video(clip: Clip, path, progress=None) -> None:
     """Render every frame of the clip into its codec (atomic)."""
-    from pipeline.errors import InputError
-    from pipeline.ioutil import atomic_path
     from pipeline.synth.looks import ClipRenderer
+    from pipeline.synth.runfolder import encode_video
 
     fourcc = {"mp4v": "mp4v", "mjpg": "MJPG", "ffv1": "FFV1"}[clip.codec]
-    ren = ClipRenderer(clip)
-    with atomic_path(path) as tmp:
-        vw = cv2_writer(tmp, fourcc, file_fps(clip), (clip.width, clip.height))
-        if vw is None:
-            raise InputError(f"{path}: cannot open a video writer ({fourcc})")
-        try:
-            for i in range(clip.n_frames):
-                vw.write(ren.render(i))
-                if progress is not None:
-                    progress.update()
-        finally:
-            vw.release()
+    encode_video(path, ClipRenderer(clip).render, clip.n_frames, file_fps(clip),
+                 (clip.width, clip.height), fourcc, progress)
 
 
 def file_fps(clip: Clip) -> float:
@@ -93,14 +82,6 @@ def file_fps(clip: Clip) -> float:
     frames written at 2000 fps, so an .avi above 1000 fps stores 1000 fps as its
     playback rate (as high-speed cameras do); run.toml has the camera's rate."""
     return min(clip.fps, 1000.0) if clip.video_name.endswith(".avi") else clip.fps
-
-
-def cv2_writer(path, fourcc: str, fps: float, size):
-    import cv2
-
-    vw = cv2.VideoWriter(str(path), cv2.CAP_FFMPEG, cv2.VideoWriter_fourcc(*fourcc), fps,
-                         size, True)
-    return vw if vw.isOpened() else None
 
 
 def write_corpus_run(out_dir, clips: list[Clip], command: str, quiet: bool = True) -> dict:

@@ -174,10 +174,6 @@ def provenance(sc: Scenario, accel_format: str, folder: Path) -> dict:
 
 def write_video(sc: Scenario, cam_name: str, path: Path, progress=None) -> None:
     """Render every frame of one camera into an mp4v video at the camera's fps."""
-    import cv2
-
-    from pipeline.ioutil import atomic_path
-
     cam = sc.camera(cam_name)
     rig = sc.rigs.get(cam_name)
     frame = lambda i: render_frame(sc, cam_name, i)  # noqa: E731
@@ -188,13 +184,25 @@ def write_video(sc: Scenario, cam_name: str, path: Path, progress=None) -> None:
         sc_cover = dataclasses.replace(sc, cameras={**sc.cameras, cam_name: cover})
         maps = warp_maps(rig, view)
         frame = lambda i: through_rig(render_frame(sc_cover, cam_name, i), maps)  # noqa: E731
+    encode_video(path, frame, cam.n_frames, cam.fps, (cam.width, cam.height), "mp4v", progress)
+
+
+def encode_video(path: Path, frame, n_frames: int, fps: float, size: tuple[int, int],
+                 fourcc: str, progress=None) -> None:
+    """Write the BGR images ``frame(i)``, i < ``n_frames``, into a video at ``path``
+    (atomic) with FFmpeg's ``fourcc`` encoder at ``fps``; ``size`` is (width, height)
+    [px]. InputError naming the file when no writer opens."""
+    import cv2
+
+    from pipeline.ioutil import atomic_path
+
     with atomic_path(path) as tmp:
-        vw = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), cam.fps,
-                             (cam.width, cam.height), True)
+        vw = cv2.VideoWriter(str(tmp), cv2.CAP_FFMPEG, cv2.VideoWriter_fourcc(*fourcc), fps,
+                             size, True)
         if not vw.isOpened():
-            raise InputError(f"{path}: cannot open a video writer (mp4v)")
+            raise InputError(f"{path}: cannot open a video writer ({fourcc})")
         try:
-            for i in range(cam.n_frames):
+            for i in range(n_frames):
                 vw.write(frame(i))
                 if progress is not None:
                     progress.update()
@@ -253,25 +261,17 @@ def write_videos(run_dir, sc: Scenario, quiet: bool = True) -> list[str]:
         recorded = json.loads(prov_path.read_text()).get("sha256", {}) if prov_path.is_file() else {}
     except (OSError, ValueError) as exc:
         raise InputError(f"{prov_path}: cannot read the recorded hashes ({exc})") from None
-    try:
-        tmp_root = Path(tempfile.mkdtemp(prefix=".synth-", dir=run_dir))
-    except OSError as exc:
-        raise InputError(f"{run_dir}: cannot write the videos ({exc.strerror or exc})") from None
     notes = []
-    try:
+
+    def fill(tmp_root: Path) -> None:
         _write_videos(sc, tmp_root, quiet)
         for name in ("onshore.mp4", "underwater.mp4"):
             digest = sha256_file(tmp_root / name)
             if name in recorded and recorded[name] != digest:
                 notes.append(f"{run_dir / name}: rendered bytes differ from the SHA-256 in "
                              f"{prov_path} (another encoder build?)")
-            os.replace(tmp_root / name, run_dir / name)
-            with contextlib.suppress(OSError):
-                os.chmod(run_dir / name, 0o644)
-    except OSError as exc:
-        raise InputError(f"{run_dir}: cannot write the videos ({exc.strerror or exc})") from None
-    finally:
-        shutil.rmtree(tmp_root, ignore_errors=True)
+
+    staged_folder(run_dir, fill)
     return notes
 
 
