@@ -16,7 +16,7 @@ from pipeline.constants import G_MS2, WATER_DENSITY_KGM3
 from pipeline.model.coefficients import CoefficientTable
 from pipeline.model.geometry import Shape, uniform_mass_properties
 from pipeline.model.hydro import AXIAL_CD0, ETA_CDC
-from pipeline.model.impact import PILEUP_CONE
+from pipeline.model.impact import PILEUP_BOUNDS, PILEUP_CONE
 
 ENTRY_MODELS = ("geometric", "wagner")
 
@@ -199,8 +199,9 @@ class HydroModel:
             raise ValueError(f"added_mass_scale must be > 0, got {self.added_mass_scale!r}")
         if self.entry_model not in ENTRY_MODELS:
             raise ValueError(f"entry_model must be 'geometric' or 'wagner', got {self.entry_model!r}")
-        if not (math.isfinite(self.pileup) and 1.0 <= self.pileup <= 2.0):
-            raise ValueError(f"pileup must be a factor in [1, 2], got {self.pileup!r}")
+        lo, hi = PILEUP_BOUNDS
+        if not (math.isfinite(self.pileup) and lo <= self.pileup <= hi):
+            raise ValueError(f"pileup must be a factor in [{lo:g}, {hi:g}], got {self.pileup!r}")
         if self.wetted not in ("geometric", "axial"):
             raise ValueError(f"wetted must be 'geometric' or 'axial', got {self.wetted!r}")
         if self.viscous not in ("strip", "table", "none"):

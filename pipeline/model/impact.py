@@ -52,7 +52,8 @@ import numpy as np
 PILEUP_NONE = 1.0                    # von Karman (1929)
 PILEUP_CONE = 4.0 / math.pi          # axisymmetric Wagner, cone (Shiffman & Spencer 1951)
 PILEUP_WEDGE = math.pi / 2.0         # 2-D Wagner, wedge (Wagner 1932)
-PILEUP_RANGE = (PILEUP_NONE, PILEUP_WEDGE)
+# the factors a model may take: from no pile-up to somewhat beyond the 2-D wedge
+PILEUP_BOUNDS = (PILEUP_NONE, 2.0)
 
 _PHI, _W = np.polynomial.legendre.leggauss(48)
 _PHI = 0.25 * math.pi * (_PHI + 1.0)          # Gauss points on (0, pi/2)

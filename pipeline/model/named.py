@@ -18,7 +18,7 @@ from typing import Mapping
 
 from pipeline.model.bodies import HydroModel
 from pipeline.model.hydro import AXIAL_CD0, ETA_CDC
-from pipeline.model.impact import PILEUP_CONE, PILEUP_RANGE
+from pipeline.model.impact import PILEUP_BOUNDS, PILEUP_CONE
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ COEFFICIENTS: dict[str, NamedCoefficient] = {c.name: c for c in (
         "1: the 2-D circle in crossflow (Munk 1924 slender-body theory); 3-D and "
         "free-surface effects lower it"),
     NamedCoefficient(
-        "pileup", "pileup", PILEUP_CONE, "1", (PILEUP_RANGE[0], 2.0),
+        "pileup", "pileup", PILEUP_CONE, "1", PILEUP_BOUNDS,
         "Wagner pile-up factor of the wetted nose length",
         "wetted length of the nose during entry (impact.pileup_wetted_length)",
         "4/pi: axisymmetric Wagner condition for a cone (Shiffman & Spencer 1951); "
