@@ -30,7 +30,7 @@ class NamedCoefficient:
     bounds : (low, high) it may take (open at 0 for a positive factor)
     description : what it is; acts : the equation terms it enters
     source : where the default comes from
-    needs : the HydroModel setting without which it has no effect (or "")
+    needs : (HydroModel field, value): the setting without which it has no effect
     """
 
     name: str
@@ -41,7 +41,16 @@ class NamedCoefficient:
     description: str
     acts: str
     source: str
-    needs: str = ""
+    needs: tuple[str, object] | None = None
+
+    @property
+    def needs_text(self) -> str:
+        """The setting it needs as ``field='value'`` ("" when it acts in every model)."""
+        return "" if self.needs is None else f"{self.needs[0]}={self.needs[1]!r}"
+
+    def acts_in(self, hydro: HydroModel) -> bool:
+        """Whether the coefficient has an effect under ``hydro`` (its ``needs`` met)."""
+        return self.needs is None or getattr(hydro, self.needs[0]) == self.needs[1]
 
     def check(self, value) -> float:
         """``value`` as a float inside the bounds, else ValueError naming the coefficient."""
@@ -66,26 +75,26 @@ COEFFICIENTS: dict[str, NamedCoefficient] = {c.name: c for c in (
         "viscous crossflow drag coefficient eta*Cdc of the strip model",
         "strip crossflow force and moment dF = -(1/2) rho eta Cdc 2R |s| s dx (viscous='strip')",
         "Allen & Perkins 1951, NACA Report 1048: eta = 0.68 (L/D = 10), Cdc = 1.2 "
-        "(subcritical circular cylinder)"),
+        "(subcritical circular cylinder)", needs=("viscous", "strip")),
     NamedCoefficient(
         "axial_cd", "cd0", AXIAL_CD0, "1", (0.0, 2.0),
         "axial drag coefficient Cd0 on the maximum section pi R_max^2",
         "axial force F_x = -(1/2) rho Cd0 pi R_max^2 |u| u S_wet/S (viscous='strip')",
         "order of magnitude of Hoerner, Fluid-Dynamic Drag (1965), fineness ratio 10 "
-        "with base drag"),
+        "with base drag", needs=("viscous", "strip")),
     NamedCoefficient(
         "added_mass_scale", "added_mass_scale", 1.0, "1", (0.0, 3.0),
         "multiplier of the sectional added mass rho pi R^2 (strip theory)",
         "lambda_22, lambda_26, lambda_66 (Eq. 13), their rates (Eq. 14) and the base "
         "term; not the buoyancy",
         "1: the 2-D circle in crossflow (Munk 1924 slender-body theory); 3-D and "
-        "free-surface effects lower it"),
+        "free-surface effects lower it", needs=("added_mass", True)),
     NamedCoefficient(
         "pileup", "pileup", PILEUP_CONE, "1", PILEUP_BOUNDS,
         "Wagner pile-up factor of the wetted nose length",
         "wetted length of the nose during entry (impact.pileup_wetted_length)",
         "4/pi: axisymmetric Wagner condition for a cone (Shiffman & Spencer 1951); "
-        "1 von Karman, pi/2 the 2-D wedge", needs="entry_model='wagner'"),
+        "1 von Karman, pi/2 the 2-D wedge", needs=("entry_model", "wagner")),
 )}
 
 
@@ -143,19 +152,10 @@ def with_coefficients(hydro: HydroModel, values: Mapping[str, float]) -> HydroMo
 def inactive(hydro: HydroModel, names) -> list[str]:
     """The names among ``names`` that have no effect under ``hydro`` (their ``needs``
     unmet), e.g. the pile-up factor with the geometric entry model."""
-    out = []
-    for n in names:
-        c = coefficient(n)
-        if c.name == "pileup" and hydro.entry_model != "wagner":
-            out.append(n)
-        elif c.name in ("crossflow_cd", "axial_cd") and hydro.viscous != "strip":
-            out.append(n)
-        elif c.name == "added_mass_scale" and not hydro.added_mass:
-            out.append(n)
-    return out
+    return [n for n in names if not coefficient(n).acts_in(hydro)]
 
 
 def list_lines() -> list[str]:
     """``NAME DEFAULT UNIT description`` per coefficient (``waterentry fit --list``)."""
     return [f"{c.name} {c.default:.6g} {c.unit} {c.description}"
-            + (f" (only with {c.needs})" if c.needs else "") for c in COEFFICIENTS.values()]
+            + (f" (only with {c.needs_text})" if c.needs else "") for c in COEFFICIENTS.values()]

@@ -133,8 +133,7 @@ def check_names(runs: list[P.RunData], names: list[str]) -> None:
     for r in runs:
         off = inactive(r.hydro, names)
         if off:
-            need = "; ".join(f"{n} needs {coefficient(n).needs or 'a model where it acts'}"
-                             for n in off)
+            need = "; ".join(f"{n} needs {coefficient(n).needs_text}" for n in off)
             raise InputError(f"{r.name}: {need} ([simulation] of its run.toml)")
 
 
