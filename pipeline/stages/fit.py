@@ -43,21 +43,13 @@ def run_data(run_dir, root, quiet: bool = True) -> P.RunData:
     """Run the stages up to the measured track and entry state of one run (its cache)
     and return what the fit needs of it. InputError (one line, naming the file) when
     the run has no under-water track or too few usable samples in it."""
-    from pipeline.config import load_run
     from pipeline.stages import catalog as C
     from pipeline.stages import entry_state, track
-    from pipeline.stages.runner import Runner
-    from pipeline.stages.wiring import Options, check_run_files
+    from pipeline.stages.wiring import Options, open_run
 
-    cfg = load_run(run_dir)
-    if "underwater" not in cfg.cameras:
-        raise InputError(f"{cfg.path}: no under-water track to fit ([camera.underwater] "
-                         f"missing)")
-    paths = C.Paths.for_run(cfg.root, Path(root))
-    paths.processed.mkdir(parents=True, exist_ok=True)
-    check_run_files(cfg)
+    check_run(run_dir)
     opts = Options(mc=0, quiet=quiet)
-    runner = Runner(paths.processed, paths.root, quiet=True)
+    cfg, paths, runner = open_run(run_dir, root, opts=opts)
     for st in [*track.stages(cfg, paths, opts), *entry_state.stages(cfg, paths, opts)]:
         runner.run(st)
     es = C.read_entry_state(paths)

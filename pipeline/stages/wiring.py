@@ -75,7 +75,11 @@ def check_run_files(cfg: RunConfig) -> None:
                              f"found ({what} of {cfg.path.name})", cfg)
 
 
-def _open(run_dir, root, processed, reports, opts: Options, log, save: bool = True):
+def open_run(run_dir, root=None, processed=None, reports=None, opts: Options | None = None,
+             log=None, save: bool = True):
+    """A run's configuration, its Paths (the processed folder created) and the Runner of
+    its stages; InputError when an input file of the run is missing."""
+    opts = opts or Options()
     cfg = load_run(run_dir)
     paths = C.Paths.for_run(cfg.root, root, processed, reports)
     paths.processed.mkdir(parents=True, exist_ok=True)
@@ -92,7 +96,7 @@ def run_stages(run_dir, names, root=None, processed=None, reports=None,
     that need no output of another (the tracking of each camera) can so run
     in other processes at the same time as each other."""
     opts = opts or Options()
-    cfg, paths, runner = _open(run_dir, root, processed, reports, opts, log, save=False)
+    cfg, paths, runner = open_run(run_dir, root, processed, reports, opts, log, save=False)
     for st in build_stages(cfg, paths, opts):
         if st.name in names:
             runner.run(st)
@@ -106,7 +110,7 @@ def validate(run_dir, root=None, processed=None, reports=None, opts: Options | N
     ``done``: handovers of :func:`run_stages` for this run; their stages are
     recorded in the manifest, not run again."""
     opts = opts or Options()
-    cfg, paths, runner = _open(run_dir, root, processed, reports, opts, log)
+    cfg, paths, runner = open_run(run_dir, root, processed, reports, opts, log)
     handled = set()
     for d in done:
         runner.adopt(d)
