@@ -10,6 +10,7 @@ import numpy as np
 
 from pipeline.report import document as D
 from pipeline.report import figures as F
+from pipeline.report.writer import fmt
 
 COLUMNS = ["run", "speed [m/s]", "θ [°]", "α [°]", "ω [°/s]", "verdict",
            "slope RMS ref / track [°]", "slope-change RMS ref / track [°]",
@@ -19,12 +20,8 @@ ENTRY_KEYS = (("alpha_deg", "entry angle of attack α [deg]"),
               ("omega_degs", "entry pitch rate ω [deg/s]"), ("speed_ms", "entry speed [m/s]"))
 
 
-def _f(v, nd=2) -> str:
-    return "-" if v is None or not np.isfinite(v) else f"{v:.{nd}f}"
-
-
 def _pair(m: dict, key: str, nd=2) -> str:
-    return f"{_f(m.get(f'reference.{key}'), nd)} / {_f(m.get(f'track.{key}'), nd)}"
+    return f"{fmt(m.get(f'reference.{key}'), nd)} / {fmt(m.get(f'track.{key}'), nd)}"
 
 
 def rows(outcomes: list[dict], out_dir: Path) -> list[dict]:
@@ -37,10 +34,10 @@ def rows(outcomes: list[dict], out_dir: Path) -> list[dict]:
                    else (f"FAIL ({o['n_failed']} of {o['n_checks']})", "fail"))
         link = os.path.relpath(o["report_html"], out_dir) if o["report_html"] else ""
         out.append({"name": o["run"], "link": Path(link).as_posix(), "cells": [
-            _f(e.get("speed_ms")), _f(e.get("theta_deg")), _f(e.get("alpha_deg")),
-            _f(e.get("omega_degs")), verdict, _pair(m, "slope_rms_deg"),
+            fmt(e.get("speed_ms"), 2), fmt(e.get("theta_deg"), 2), fmt(e.get("alpha_deg"), 2),
+            fmt(e.get("omega_degs"), 2), verdict, _pair(m, "slope_rms_deg"),
             _pair(m, "slope_change_rms_deg"), _pair(m, "cg_rms_mm", 1),
-            _f(m.get("accel.radial.rel_error"), 3)]})
+            fmt(m.get("accel.radial.rel_error"), 3)]})
     return out
 
 
