@@ -7,6 +7,7 @@ tests/test_validate_e2e.py.
 
 import re
 from html.parser import HTMLParser
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -59,6 +60,7 @@ def _ctx(synthetic=True, frames=True):
         "comparison": comp, "sim": sim, "mc": mc, "track_underwater": None, "onshore_cg": None,
         "accel": None, "ref_peak": {"value_g": -25.0, "time_s": 0.07},
         "frames": {"onshore": img, "underwater": img} if frames else {},
+        "model": {"wetted": "geometric", "entry_model": "geometric", "base_term": False},
         "assumptions": ["Planar rigid body.", "Added mass by strips."],
     }
 
@@ -203,10 +205,19 @@ def test_fmt():
     assert writer.fmt(3.14159, 2) == "3.14" and writer.fmt(7) == "7"
 
 
-def test_assumptions_name_the_model_used():
+def test_assumptions_name_the_model_used(tmp_path):
+    # the line names the [simulation] settings the simulate stages ran with
+    from pipeline.config import load_run
     from pipeline.report.writer import model_used
-    assert model_used("") == ("Model used for this run: geometric wetted length, geometric entry "
-                              "model, base term off.")
-    text = '[simulation]\nwetted = "axial"\nentry_model = "wagner"\nbase_term = true\n'
-    assert model_used(text) == ("Model used for this run: axial wetted length, wagner entry "
-                                "model, base term on.")
+    from pipeline.stages.report import model_settings
+
+    shipped = Path(__file__).resolve().parents[1] / "data" / "raw" / "paper-30deg-0.7MPa"
+    assert model_used(model_settings(load_run(shipped))) == (
+        "Model used for this run: geometric wetted length, geometric entry model, base term off.")
+    text = (shipped / "run.toml").read_text().replace(
+        'wetted = "geometric"', 'wetted = "axial"\nentry_model = "wagner"\nbase_term = true')
+    (tmp_path / "run.toml").write_text(text)
+    for f in ("accel.mcap", "reference"):
+        (tmp_path / f).symlink_to(shipped / f)
+    assert model_used(model_settings(load_run(tmp_path))) == (
+        "Model used for this run: axial wetted length, wagner entry model, base term on.")

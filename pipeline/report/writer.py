@@ -23,14 +23,15 @@ comparison.json), ``sim`` (DataFrame), ``mc`` (band dict or None),
 None), ``onshore_samples`` and ``regression`` (the on-shore samples and the
 fitted state, or None), ``accel`` (DataFrame or None), ``accel_cfc``,
 ``ref_peak`` (value_g, time_s or None), ``frames`` (camera -> RGB uint8
-array), ``calibrations`` (rows or empty), ``assumptions`` (list of str).
+array), ``calibrations`` (rows or empty), ``model`` (the [simulation] settings
+the run was simulated with: wetted, entry_model, base_term), ``assumptions``
+(list of str).
 """
 
 from __future__ import annotations
 
 import math
 import os
-import tomllib
 
 from pipeline.ioutil import write_text
 from pipeline.report import document as D
@@ -281,17 +282,14 @@ def verdict_text(comp: dict) -> tuple[str, str]:
     return f"FAIL: {n_fail} of {len(checks)} tolerance checks outside the run's [tolerances]", "fail"
 
 
-def model_used(config_text: str, coefficients: dict | None = None) -> str:
-    """The assumption line naming the model a run used, from its run.toml text
-    (already validated by the stages; the defaults of [simulation] otherwise) and
-    the named coefficients of its [model] coefficients (provenance)."""
-    try:
-        sim = tomllib.loads(config_text).get("simulation") or {}
-    except tomllib.TOMLDecodeError:
-        sim = {}
-    line = (f"Model used for this run: {sim.get('wetted', 'geometric')} wetted length, "
-            f"{sim.get('entry_model', 'geometric')} entry model, base term "
-            f"{'on' if sim.get('base_term', False) else 'off'}.")
+def model_used(model: dict, coefficients: dict | None = None) -> str:
+    """The assumption line naming the model a run used: ``model`` the [simulation]
+    settings its simulations ran with (wetted, entry_model, base_term) and
+    ``coefficients`` the named coefficients of its [model] coefficients
+    (provenance's model_coefficients: file, values)."""
+    line = (f"Model used for this run: {model['wetted']} wetted length, "
+            f"{model['entry_model']} entry model, base term "
+            f"{'on' if model['base_term'] else 'off'}.")
     if coefficients:
         vals = coefficients.get("values") or {}
         used = ", ".join(f"{k} = {v:.4g}" for k, v in vals.items()) or "none identifiable"
@@ -317,7 +315,7 @@ def render_html(ctx: dict, figs: dict) -> str:
         check_rows=check_rows(comp),
         not_evaluated=(comp.get("verdict") or {}).get("not_evaluated") or [],
         mc=comp.get("mc") or {}, vv20_rows=vv20_rows(comp),
-        assumptions=[model_used(prov.get("config_text", ""), prov.get("model_coefficients")),
+        assumptions=[model_used(ctx["model"], prov.get("model_coefficients")),
                      *ctx["assumptions"]],
         provenance=prov,
         provenance_rows=[[i["file"], (i["sha256"], "mono"), str(i["bytes"])]

@@ -96,6 +96,13 @@ def _entry_note(es: dict) -> str:
             "run's published entry state [reference.entry_state]; it is not measured here.")
 
 
+def model_settings(cfg: RunConfig) -> dict:
+    """The [simulation] settings the run's simulations ran with (the simulate stages'
+    configuration), for the report's line naming the model used."""
+    s = cfg.simulation
+    return {"wetted": s.wetted, "entry_model": s.entry_model, "base_term": s.base_term}
+
+
 def context(cfg: RunConfig, paths: C.Paths) -> dict:
     """Everything the report writers need, read from the processed folder."""
     # the report package loads matplotlib (0.7 s): imported when a report is made,
@@ -135,7 +142,7 @@ def context(cfg: RunConfig, paths: C.Paths) -> dict:
         "track_underwater": track_uw,
         "onshore_cg": onshore, "onshore_samples": samples, "regression": fit,
         "accel": accel, "accel_note": accel_note, "accel_cfc": accel_cfc, "ref_peak": ref_peak,
-        "frames": frames, "calibrations": calibrations,
+        "frames": frames, "calibrations": calibrations, "model": model_settings(cfg),
         "assumptions": ASSUMPTIONS,
     }
 
@@ -149,7 +156,7 @@ def stage(cfg: RunConfig, paths: C.Paths) -> Stage:
         from pipeline.report.writer import write_report  # matplotlib: see context()
         write_report(context(cfg, paths), html, pdf)
     return Stage("report", inputs, {"name": cfg.name, "description": cfg.description,
-                                    "synthetic": cfg.synthetic,
+                                    "synthetic": cfg.synthetic, "model": model_settings(cfg),
                                     "reference": dataclasses.asdict(cfg.reference)},
                  ["pipeline.report", "pipeline.vision.images", *C.STAGE_CODE],
                  {"html": html, "pdf": pdf}, run)
