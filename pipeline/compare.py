@@ -16,6 +16,11 @@ Alignment of a measured trajectory with the simulation (docs/report.md):
 - ``t_shift_s`` is subtracted from the data times to reach simulation time
   (the measured entry moment ``t_in_s`` for tracks timed on the cameras'
   nominal clock; 0 for a published table, already timed from entry).
+- Slopes are taken on the branch (mod 360 deg) of the series' median slope,
+  and a sample more than ``SLOPE_JUMP_DEG`` from the median of its five
+  neighbours (nose and tail swapped) is dropped (``n_flipped``).
+  :func:`aligned_samples` is this alignment, for the comparison and for the
+  fit of the model's coefficients (:mod:`pipeline.calibration.problem`).
 
 Metrics (angles in degrees, positions in millimetres):
 
@@ -52,6 +57,7 @@ PEAK_TOLERANCES = {
     "peak_axial_rel": ("axial", "rel_error"),
 }
 ENTRY_TOLERANCES = {"entry_state_sigma": "max_abs_z"}
+SLOPE_JUMP_DEG = 30.0      # a sample this far from its neighbours' slope is dropped
 
 
 def _finite_1d(name: str, a) -> np.ndarray:
@@ -70,6 +76,59 @@ def rms(a) -> float:
 def max_abs(a) -> float:
     a = np.asarray(a, dtype=float)
     return float(np.max(np.abs(a))) if a.size else float("nan")
+
+
+def unwrap_slopes(th_deg) -> np.ndarray:
+    """Slopes [deg] on the branch (mod 360) of the median one, so that a track whose
+    angles run on another turn (-295 for 65) compares with the simulation; a slope
+    already on that branch is returned unchanged."""
+    th = np.asarray(th_deg, float)
+    if th.size == 0:
+        return th.copy()
+    ref = float(np.median(np.mod(th, 360.0)))
+    return th - 360.0 * np.round((th - ref) / 360.0)
+
+
+def consistent_slopes(th_deg, limit_deg: float = SLOPE_JUMP_DEG) -> np.ndarray:
+    """True where a sample's slope (mod 360) is within ``limit_deg`` of the median of
+    its five neighbours: a sample with nose and tail swapped (180 deg off) is dropped."""
+    th = unwrap_slopes(th_deg)
+    n = th.size
+    keep = np.ones(n, bool)
+    for i in range(n):
+        nb = th[max(0, i - 2):i + 3]
+        keep[i] = abs(th[i] - np.median(nb)) <= limit_deg
+    return keep
+
+
+def aligned_samples(data_t_s, data_x_mm, data_y_mm, data_slope_deg, travel: int,
+                    t_shift_s: float, t_lo_s: float, t_hi_s: float) -> dict:
+    """Measured samples as the comparison aligns them (the module docstring).
+
+    Data times [s] minus ``t_shift_s``; the finite rows inside [t_lo_s, t_hi_s]
+    (the simulated span) in time order; slopes [deg] on the median's branch,
+    the flipped ones dropped; CG displacements [mm] from the first kept
+    sample, X along the ``travel``. Returns {t_s, slope_deg, dx_mm, dy_mm}
+    (arrays), ``n_outside`` (finite rows outside the span) and ``n_flipped``.
+    """
+    if travel not in (1, -1):
+        raise ValueError(f"travel must be +1 or -1, got {travel!r}")
+    dt = _finite_1d("data_t_s", data_t_s) - float(t_shift_s)
+    dx = _finite_1d("data_x_mm", data_x_mm)
+    dy = _finite_1d("data_y_mm", data_y_mm)
+    dth = _finite_1d("data_slope_deg", data_slope_deg)
+    if not (dt.size == dx.size == dy.size == dth.size):
+        raise ValueError("data columns must have the same length")
+    good = np.isfinite(dt) & np.isfinite(dx) & np.isfinite(dy) & np.isfinite(dth)
+    inside = good & (dt >= t_lo_s) & (dt <= t_hi_s)
+    order = np.argsort(dt[inside], kind="stable")
+    t, x, y, th = (v[inside][order] for v in (dt, dx, dy, dth))
+    keep = consistent_slopes(th)
+    t, x, y, th = (v[keep] for v in (t, x, y, unwrap_slopes(th)))
+    return {"t_s": t, "slope_deg": th,
+            "dx_mm": travel * (x - x[0]) if t.size else x, "dy_mm": y - y[0] if t.size else y,
+            "n_outside": int(np.count_nonzero(good & ~inside)),
+            "n_flipped": int(np.count_nonzero(~keep))}
 
 
 def _sim_columns(sim_t_s, sim_x_m, sim_y_m, sim_theta_deg):
@@ -108,25 +167,15 @@ def compare_trajectory(sim_t_s, sim_x_m, sim_y_m, sim_theta_deg,
     -------
     dict with the scalar metrics (``n``, ``t_first_s``, ``slope_rms_deg``,
     ``slope_max_deg``, ``slope_change_rms_deg``, ``slope_change_max_deg``,
-    ``cg_rms_mm``, ``cg_max_mm``, ``n_outside``) and ``series``: per-sample
+    ``cg_rms_mm``, ``cg_max_mm``, ``n_outside``; ``n_flipped`` when samples with
+    nose and tail swapped were dropped) and ``series``: per-sample
     lists (``t_s``, simulated and measured slope and displacement [mm]) for
     figures.
     """
-    if travel not in (1, -1):
-        raise ValueError(f"travel must be +1 or -1, got {travel!r}")
     st, sx, sy, sth = _sim_columns(sim_t_s, sim_x_m, sim_y_m, sim_theta_deg)
-    dt = _finite_1d("data_t_s", data_t_s) - float(t_shift_s)
-    dx = _finite_1d("data_x_mm", data_x_mm)
-    dy = _finite_1d("data_y_mm", data_y_mm)
-    dth = _finite_1d("data_slope_deg", data_slope_deg)
-    if not (dt.size == dx.size == dy.size == dth.size):
-        raise ValueError("data columns must have the same length")
-    good = np.isfinite(dt) & np.isfinite(dx) & np.isfinite(dy) & np.isfinite(dth)
-    inside = good & (dt >= st[0]) & (dt <= st[-1])
-    n_outside = int(np.count_nonzero(good & ~inside))
-    order = np.argsort(dt[inside], kind="stable")
-    t = dt[inside][order]
-    x, y, th = dx[inside][order], dy[inside][order], dth[inside][order]
+    a = aligned_samples(data_t_s, data_x_mm, data_y_mm, data_slope_deg, travel, t_shift_s,
+                        st[0], st[-1])
+    t, th = a["t_s"], a["slope_deg"]
     if t.size == 0:
         raise ValueError("no data sample falls inside the simulated time span")
 
@@ -135,13 +184,13 @@ def compare_trajectory(sim_t_s, sim_x_m, sim_y_m, sim_theta_deg,
     s_th = np.interp(t, st, sth)
     # displacements from the first data sample, data X mapped onto the travel
     d_sim = np.stack([s_x - s_x[0], s_y - s_y[0]], axis=1)
-    d_dat = np.stack([travel * (x - x[0]), y - y[0]], axis=1)
+    d_dat = np.stack([a["dx_mm"], a["dy_mm"]], axis=1)
     cg_err = np.hypot(*(d_sim - d_dat).T)
     slope_err = s_th - th
     change_err = (s_th - s_th[0]) - (th - th[0])
-    return {
+    out = {
         "n": int(t.size),
-        "n_outside": n_outside,
+        "n_outside": a["n_outside"],
         "t_first_s": float(t[0]),
         "travel": int(travel),
         "t_shift_s": float(t_shift_s),
@@ -162,6 +211,9 @@ def compare_trajectory(sim_t_s, sim_x_m, sim_y_m, sim_theta_deg,
             "dy_data_mm": d_dat[:, 1].tolist(),
         },
     }
+    if a["n_flipped"]:      # reported only where it happened (older comparisons have none)
+        out["n_flipped"] = a["n_flipped"]
+    return out
 
 
 def infer_travel(sim_t_s, sim_x_m, data_t_s, data_x_mm, t_shift_s: float = 0.0) -> int:

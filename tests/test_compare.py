@@ -84,6 +84,31 @@ def test_nan_rows_dropped_and_bad_travel():
         compare.compare_trajectory(T, SIM_X, SIM_Y, SIM_TH, t, x, y, th, travel=0)
 
 
+def test_slopes_on_the_median_branch_and_flipped_samples_dropped():
+    # one sample with nose and tail swapped (180 deg off) is dropped, one a turn off is put
+    # back on the branch: the rest is the exact match again
+    t, x, y, th = _data()
+    th = th.copy()
+    th[4] += 180.0
+    th[9] -= 360.0
+    r = compare.compare_trajectory(T, SIM_X, SIM_Y, SIM_TH, t, x, y, th, travel=-1)
+    assert r["n"] == TD.size - 1 and r["n_flipped"] == 1
+    assert r["slope_rms_deg"] == pytest.approx(0.0, abs=1e-9)
+    assert r["cg_rms_mm"] == pytest.approx(0.0, abs=1e-6)
+    # the fit aligns a track with the same function: the same samples, bit for bit
+    from pipeline.calibration.problem import aligned_track
+    ta, tha, dxa, dya = aligned_track(t, x, y, th, -1, 0.0, T[-1])
+    s = r["series"]
+    assert (ta.tolist(), tha.tolist(), dxa.tolist(), dya.tolist()) == (
+        s["t_s"], s["slope_data_deg"], s["dx_data_mm"], s["dy_data_mm"])
+    # slopes already on the branch come back unchanged, and nothing is reported dropped
+    t, x, y, th = _data()
+    a = compare.aligned_samples(t, x, y, th, -1, 0.0, T[0], T[-1])
+    assert np.array_equal(a["slope_deg"], th) and a["n_flipped"] == 0
+    assert "n_flipped" not in compare.compare_trajectory(T, SIM_X, SIM_Y, SIM_TH, t, x, y, th,
+                                                         travel=-1)
+
+
 def test_peak_and_peak_comparison():
     t = np.linspace(0, 0.15, 151)
     radial = -25.0 * np.exp(-((t - 0.07) / 0.01) ** 2)

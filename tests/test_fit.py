@@ -89,6 +89,33 @@ def test_recovers_two_coefficients_from_four_runs(recovery):
     assert "crossflow_cd" in (out / "fit.html").read_text()
 
 
+def test_the_errors_before_the_fit_are_the_comparisons_of_validate(physics_runs, recovery):
+    # the same samples, aligned by the same function: with the default coefficients the
+    # fit's errors are the track comparison validate writes (its simulate and compare
+    # stages' functions, on the fit's cache of the track and entry state)
+    from pipeline import adapter, compare
+    from pipeline.config import load_run
+    from pipeline.stages import catalog as C
+    from pipeline.stages.data import data_sources
+    from pipeline.stages.simulate import simulate_frame
+
+    base, runs = physics_runs
+    rows = {r["run"]: r for r in recovery[1]["runs"]}
+    for run in runs:
+        cfg = load_run(run)
+        paths = C.Paths.for_run(cfg.root, base)
+        es = C.read_entry_state(paths)
+        sim = simulate_frame(cfg, adapter.entry_state(es, "entry state"))
+        src = data_sources(cfg, es, paths)["track"]
+        r = compare.compare_trajectory(sim["t_s"], sim["x_m"], sim["y_m"], sim["theta_deg"],
+                                       src["t_s"], src["x_mm"], src["y_mm"], src["slope_deg"],
+                                       travel=src["travel"], t_shift_s=src["shift"])
+        row = rows[run.name]
+        assert row["n_samples"] == r["n"]
+        assert row["before"]["slope_rms_deg"] == pytest.approx(r["slope_rms_deg"], rel=1e-9)
+        assert row["before"]["cg_rms_mm"] == pytest.approx(r["cg_rms_mm"], rel=1e-9)
+
+
 def test_a_degenerate_pair_on_one_run_gets_no_number(tmp_path, capsys):
     # one short low-resolution run: the pile-up and the added-mass scale both set how fast the
     # added mass builds up at entry, and one run cannot tell them apart

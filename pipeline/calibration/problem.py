@@ -3,11 +3,11 @@
 Pure numerics (no file I/O, no CLI). A :class:`RunData` holds what the fit
 needs of a run, as plain values: the body, the model choices, the run's
 measured entry state, and the track's samples as the comparison stage aligns
-them (:func:`pipeline.compare.compare_trajectory`: data times minus the
-measured entry moment ``t_in_s``; slope; CG displacements from the first
-sample, the data's X mapped onto the travel). Slopes are taken on the branch
-(mod 360 deg) of the run's median slope, and a sample more than
-``SLOPE_JUMP_DEG`` from its neighbours (nose and tail swapped) is dropped.
+them, with the comparison's own function (:func:`pipeline.compare.aligned_samples`:
+data times minus the measured entry moment ``t_in_s``; slopes on the branch
+(mod 360 deg) of the run's median slope, a sample with nose and tail swapped
+dropped; CG displacements from the first sample, the data's X mapped onto the
+travel), so that the errors before the fit are the ones validate reports.
 
 The residuals are the comparison's own quantities at the track times, each
 divided by its uncertainty (:func:`weighted_residuals`):
@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.compare import aligned_samples
 from pipeline.model import Body, EntryState, HydroModel, simulate, simulate_batch
 from pipeline.model.named import coefficient, with_coefficients
 from pipeline.uncertainty import scatter_about_fit
@@ -36,7 +37,6 @@ from pipeline.uncertainty import scatter_about_fit
 SIGMA_FLOOR_DEG = 0.02     # slope [deg]: below the tracker's stated sub-pixel slope error
 SIGMA_FLOOR_MM = 0.2       # CG displacement [mm]
 FD_STEP = 1e-4             # forward-difference step of the Jacobian, in multipliers x
-SLOPE_JUMP_DEG = 30.0      # a track sample this far from its neighbours' slope is dropped
 BATCH_FROM = 16            # cases from which one batch beats the single-case loop
 
 
@@ -80,44 +80,17 @@ def track_sigmas(t_s, slope_deg, dx_mm, dy_mm) -> dict:
 
 
 def aligned_track(t_s, x_mm, y_mm, slope_deg, travel: int, t_shift_s: float, t_end_s: float):
-    """Track samples as the comparison aligns them: finite rows inside [0, t_end_s]
-    on the simulation clock, in time order; displacements from the first sample,
-    X along the travel. Returns (t, slope, dx, dy); ValueError with fewer than 3 rows."""
-    t = np.asarray(t_s, float) - float(t_shift_s)
-    x, y, th = (np.asarray(v, float) for v in (x_mm, y_mm, slope_deg))
-    ok = np.isfinite(t) & np.isfinite(x) & np.isfinite(y) & np.isfinite(th)
-    ok &= (t >= 0.0) & (t <= t_end_s)
-    if np.count_nonzero(ok) < 3:
-        raise ValueError(f"{np.count_nonzero(ok)} usable under-water samples inside the "
+    """Track samples as the comparison aligns them (:func:`pipeline.compare.aligned_samples`
+    on [0, t_end_s] of the simulation clock). Returns (t, slope, dx, dy); ValueError
+    with fewer than 3 rows."""
+    a = aligned_samples(t_s, x_mm, y_mm, slope_deg, travel, t_shift_s, 0.0, t_end_s)
+    n = a["t_s"].size
+    if n + a["n_flipped"] < 3:
+        raise ValueError(f"{n + a['n_flipped']} usable under-water samples inside the "
                          f"simulated span (3 needed)")
-    order = np.argsort(t[ok], kind="stable")
-    t, x, y, th = (v[ok][order] for v in (t, x, y, th))
-    keep = consistent_slopes(th)
-    if np.count_nonzero(keep) < 3:
+    if n < 3:
         raise ValueError("fewer than 3 under-water samples with a consistent slope")
-    th = unwrap_slopes(th)
-    t, x, y, th = (v[keep] for v in (t, x, y, th))
-    return t, th, travel * (x - x[0]), y - y[0]
-
-
-def unwrap_slopes(th_deg):
-    """Slopes [deg] on the branch (mod 360) of the median one, so that a track whose
-    angles run on another turn (-295 for 65) compares with the simulation."""
-    th = np.asarray(th_deg, float)
-    ref = float(np.median(np.mod(th, 360.0)))
-    return ref + np.mod(th - ref + 180.0, 360.0) - 180.0
-
-
-def consistent_slopes(th_deg, limit_deg: float = SLOPE_JUMP_DEG) -> np.ndarray:
-    """True where a sample's slope (mod 360) is within ``limit_deg`` of the median of
-    its five neighbours: a sample with nose and tail swapped (180 deg off) is dropped."""
-    th = unwrap_slopes(th_deg)
-    n = th.size
-    keep = np.ones(n, bool)
-    for i in range(n):
-        nb = th[max(0, i - 2):i + 3]
-        keep[i] = abs(th[i] - np.median(nb)) <= limit_deg
-    return keep
+    return a["t_s"], a["slope_deg"], a["dx_mm"], a["dy_mm"]
 
 
 def simulate_cases(run: RunData, names, values) -> dict[str, np.ndarray]:
