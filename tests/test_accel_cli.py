@@ -13,29 +13,20 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from conftest import run_toml
 from pipeline.cli import main
 from pipeline.sensors import cfc_filter, extrema
 from test_sensors import FS, pulse_log, write_json_mcap, write_ros2_mcap
 
-RUN_TOML = """
-[run]
-name = "accel-cli"
-[vehicle]
-length_m = 2.0
-mass_kg = 65.1
-cg_from_tail_m = 1.08
-pitch_inertia_kgm2 = 33.56
-[accelerometer]
-mcap = "accel.mcap"
-topic = "/accel"
-sensor_from_tail_m = 1.75
-{cfc}
-"""
+def accel_run_toml(cfc=None) -> str:
+    """A run with only an accelerometer (and a CFC class when given)."""
+    acc = {"mcap": "accel.mcap", "topic": "/accel", "sensor_from_tail_m": 1.75}
+    return run_toml("accel-cli", {"accelerometer": acc if cfc is None else {**acc, "cfc": cfc}})
 
 
 def make_run(tmp_path, cfc=None):
     p = tmp_path / "run.toml"
-    p.write_text(RUN_TOML.format(cfc="" if cfc is None else f"cfc = {cfc}"))
+    p.write_text(accel_run_toml(cfc))
     return p
 
 

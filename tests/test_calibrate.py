@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 import pytest
 
+from conftest import camera_section, run_toml
 from pipeline.cli import main
 from pipeline.synth.rig import look_at_plane, write_board_set
 from pipeline.vision.calibrate import (Board, find_corners, load_calibration,
@@ -23,22 +24,8 @@ from pipeline.vision.calibrate import (Board, find_corners, load_calibration,
 W, H = 640, 480
 COLS, ROWS, SQUARE = 9, 6, 30.0
 PLANE_SQUARE, ORIGIN = 150.0, (300.0, 200.0)
-RUN_TOML = """[run]
-name = "rig"
-[vehicle]
-length_m = 2.0
-mass_kg = 65.1
-cg_from_tail_m = 1.08
-pitch_inertia_kgm2 = 33.56
-[camera.onshore]
-video = "onshore.mp4"
-fps = 1000
-sample_every = 10
-mm_per_px = 8.0
-origin_px = [0, 480]
-water_line_y_mm = 0.0
-t0_s = -0.2
-"""
+RUN_TOML = run_toml("rig", {"camera.onshore": camera_section(
+    "onshore.mp4", 1000, 10, 8.0, [0, 480], 0.0, -0.2, travel=None)})
 
 
 def rig_camera():

@@ -15,36 +15,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from conftest import camera_section, run_toml
 from pipeline.cli import main
 from pipeline.kinematics import STATE_KEYS, ballistic_pose, cg_and_slope, state_at_entry
 
 L_M, CG_M, G = 2.0, 1.08, 9.81
-RUN_TOML = """
-[run]
-name = "cli-test"
-synthetic = true
-[vehicle]
-length_m = 2.0
-mass_kg = 65.1
-cg_from_tail_m = 1.08
-pitch_inertia_kgm2 = 33.56
-[water]
-g_ms2 = 9.81
-[camera.onshore]
-video = "onshore.mp4"
-fps = 1000.0
-sample_every = 50
-mm_per_px = 4.0
-origin_px = [100.0, 900.0]
-travel = {travel}
-water_line_y_mm = {wl}
-t0_s = -0.5
-"""
-
-
 def make_run(tmp_path, travel=1, wl=-250.0):
     p = tmp_path / "run.toml"
-    p.write_text(RUN_TOML.format(travel=travel, wl=wl))
+    p.write_text(run_toml("cli-test", {"water": {"g_ms2": 9.81}, "camera.onshore": camera_section(
+        "onshore.mp4", 1000.0, 50, 4.0, [100.0, 900.0], wl, -0.5, travel=travel)},
+        synthetic=True))
     return p
 
 

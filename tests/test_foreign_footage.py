@@ -23,6 +23,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from conftest import WATER, camera_section, run_toml
+
 SS = 4                 # supersampling of the fill
 FPS = 250.0
 W, H = 640, 480
@@ -146,27 +148,10 @@ def _write_scene(folder: Path, camera: str, n: int = 40, seed: int = 0, bubbles:
     vw.release()
     truth = pd.DataFrame(rows, columns=["frame", "hu", "hv", "tu", "tv", "slope_deg"])
     np.savetxt(folder / "shape.csv", np.c_[XS, RS], delimiter=",", header="x_m,r_m", comments="")
-    (folder / "run.toml").write_text(f"""[run]
-name = "foreign"
-[vehicle]
-length_m = {L_M}
-mass_kg = 65.1
-cg_from_tail_m = 1.08
-pitch_inertia_kgm2 = 33.56
-shape_csv = "shape.csv"
-[water]
-density_kgm3 = 1000.0
-g_ms2 = 9.81
-[camera.{camera}]
-video = "{camera}.avi"
-fps = {FPS}
-sample_every = 1
-mm_per_px = {mpp}
-origin_px = [{u0}, {v0}]
-travel = 1
-water_line_y_mm = {(v0 - wl_v) * mpp}
-t0_s = 0.0
-""")
+    (folder / "run.toml").write_text(run_toml("foreign", {
+        "water": WATER, f"camera.{camera}": camera_section(
+            f"{camera}.avi", FPS, 1, mpp, [u0, v0], (v0 - wl_v) * mpp, 0.0)},
+        vehicle={"length_m": L_M, "shape_csv": "shape.csv"}))
     return path, truth, mpp, wl_v
 
 

@@ -19,7 +19,7 @@ from mcap.writer import CompressionType, Writer
 
 from pipeline.cli import main
 from pipeline.onset import OnsetParams, detect_impact_onset
-from test_accel_cli import RUN_TOML as ACCEL_RUN_TOML
+from test_accel_cli import accel_run_toml
 
 FS = 20_000.0
 G0 = 9.80665
@@ -124,7 +124,7 @@ def test_params_are_honoured():
 
 # --------------------------------------------------------------------------- CLI
 
-RUN_TOML = ACCEL_RUN_TOML.format(cfc="")
+RUN_TOML = accel_run_toml()
 
 
 def write_two_topic_mcap(path, t, ax, ay):

@@ -19,6 +19,7 @@ import pytest
 from pipeline.vision import COLUMNS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from conftest import camera_section, run_toml  # noqa: E402
 from test_vision import render_body  # noqa: E402
 
 MPP = 12.0
@@ -64,24 +65,8 @@ def write_video(path: Path, n=N_FRAMES, fps=1000.0, body=True, fourcc="mp4v"):
 
 
 def write_run(folder: Path, fps=1000.0, every=5, video="onshore.mp4"):
-    (folder / "run.toml").write_text(f"""
-[run]
-name = "t"
-[vehicle]
-length_m = 2.0
-mass_kg = 65.1
-cg_from_tail_m = 1.08
-pitch_inertia_kgm2 = 33.56
-[camera.onshore]
-video = "{video}"
-fps = {fps}
-sample_every = {every}
-mm_per_px = {MPP}
-origin_px = [0.0, 320.0]
-travel = 1
-water_line_y_mm = -100.0
-t0_s = -0.5
-""")
+    (folder / "run.toml").write_text(run_toml("t", {"camera.onshore": camera_section(
+        video, fps, every, MPP, [0.0, 320.0], -100.0, -0.5)}))
     return folder / "run.toml"
 
 

@@ -11,61 +11,32 @@ from pathlib import Path
 
 import pytest
 
+from conftest import WATER, run_toml
 from pipeline import compare
 from pipeline.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE1 = ROOT / "data" / "raw" / "paper-30deg-0.7MPa" / "reference" / "table1.csv"
 
-RUN_TOML = """
-[run]
-name = "mini"
-description = "published entry state of the shipped run, no cameras"
-synthetic = false
-
-[vehicle]
-length_m = 2.0
-mass_kg = 65.1
-cg_from_tail_m = 1.08
-pitch_inertia_kgm2 = 33.56
-
-[water]
-density_kgm3 = 1000.0
-g_ms2 = 9.81
-
-[simulation]
-dt_s = 1e-3
-t_end_s = 0.12
-wetted = "geometric"
-
-[reference]
-table = "reference/table1.csv"
-peak_radial_g = -25.0
-peak_time_s = 0.07
-
-[reference.entry_state]
-vx_ms = 21.7
-vy_ms = 19.48
-omega_degs = 25.43
-theta_deg = 59.93
-alpha_deg = 18.02
-vx_ms_std = 0.1
-vy_ms_std = 0.1
-omega_degs_std = 1.0
-theta_deg_std = 0.2
-
-[tolerances]
-slope_rms_deg = {slope_tol}
-cg_rms_mm = 120.0
-peak_radial_rel = 0.25
-"""
+def mini_toml(slope_tol) -> str:
+    """The run without cameras: published entry state with stds, Table 1, tolerances."""
+    es = {"vx_ms": 21.7, "vy_ms": 19.48, "omega_degs": 25.43, "theta_deg": 59.93,
+          "alpha_deg": 18.02, "vx_ms_std": 0.1, "vy_ms_std": 0.1, "omega_degs_std": 1.0,
+          "theta_deg_std": 0.2}
+    return run_toml("mini", {
+        "water": WATER, "simulation": {"dt_s": 1e-3, "t_end_s": 0.12, "wetted": "geometric"},
+        "reference": {"table": "reference/table1.csv", "peak_radial_g": -25.0,
+                      "peak_time_s": 0.07},
+        "reference.entry_state": es,
+        "tolerances": {"slope_rms_deg": slope_tol, "cg_rms_mm": 120.0, "peak_radial_rel": 0.25}},
+        description="published entry state of the shipped run, no cameras", synthetic=False)
 
 
 def make_run(tmp_path, slope_tol=4.0, name="mini"):
     run = tmp_path / name
     (run / "reference").mkdir(parents=True)
     shutil.copy(TABLE1, run / "reference" / "table1.csv")
-    (run / "run.toml").write_text(RUN_TOML.replace("{slope_tol}", str(slope_tol)))
+    (run / "run.toml").write_text(mini_toml(slope_tol))
     return run
 
 

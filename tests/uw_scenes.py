@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from conftest import WATER, camera_section, run_toml
+
 L_M = 2.0
 
 
@@ -210,26 +212,10 @@ def write_scene(folder: Path, scene: Scene, name: str = "underwater") -> pd.Data
     vw.release()
     u0, v0 = 20.0, float(H - 20)
     wl_mm = (v0 - (scene.surface_v if scene.surface_v is not None else -1000.0)) * scene.mm_per_px
-    (folder / "run.toml").write_text(f"""[run]
-name = "uw-scene"
-[vehicle]
-length_m = {L_M}
-mass_kg = 65.1
-cg_from_tail_m = 1.08
-pitch_inertia_kgm2 = 33.56
-[water]
-density_kgm3 = 1000.0
-g_ms2 = 9.81
-[camera.{name}]
-video = "{name}.avi"
-fps = {scene.fps}
-sample_every = 1
-mm_per_px = {scene.mm_per_px}
-origin_px = [{u0}, {v0}]
-travel = 1
-water_line_y_mm = {wl_mm}
-t0_s = 0.0
-""")
+    (folder / "run.toml").write_text(run_toml("uw-scene", {
+        "water": WATER, f"camera.{name}": camera_section(
+            f"{name}.avi", scene.fps, 1, scene.mm_per_px, [u0, v0], wl_mm, 0.0)},
+        vehicle={"length_m": L_M}))
     return pd.DataFrame(rows, columns=["frame", "hu", "hv", "tu", "tv", "slope_deg", "full"])
 
 

@@ -1,0 +1,54 @@
+"""Shared helpers of the tests: the run.toml text of their hand-made runs.
+
+The tests import the helpers by name (``from conftest import run_toml``), as
+they do their other helper modules.
+"""
+
+from __future__ import annotations
+
+import math
+
+# the shipped run's vehicle (the paper's body), in nearly every hand-made run
+VEHICLE = {"length_m": 2.0, "mass_kg": 65.1, "cg_from_tail_m": 1.08, "pitch_inertia_kgm2": 33.56}
+WATER = {"density_kgm3": 1000.0, "g_ms2": 9.81}
+
+
+def toml_value(v) -> str:
+    """A Python value as TOML: bool, int, float, str, or a list of them."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ValueError(f"TOML has no {v!r} here")
+        return repr(float(v))      # a numpy float64 too
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if hasattr(v, "item"):          # a numpy scalar
+        return toml_value(v.item())
+    raise TypeError(f"no TOML form for {type(v).__name__}")
+
+
+def run_toml(name: str, sections: dict | None = None, vehicle: dict | None = None,
+             **run) -> str:
+    """run.toml text: [run] with ``name`` and the keys ``run``, [vehicle] the shipped
+    vehicle with the keys of ``vehicle`` changed or added, then each of ``sections``
+    ({"camera.onshore": {...}, ...}) in order."""
+    doc = {"run": {"name": name, **run}, "vehicle": {**VEHICLE, **(vehicle or {})},
+           **(sections or {})}
+    return "".join(f"[{sec}]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in keys.items())
+                   for sec, keys in doc.items())
+
+
+def camera_section(video: str, fps, sample_every: int, mm_per_px: float, origin_px,
+                   water_line_y_mm: float, t0_s: float, travel: int | None = 1, **more) -> dict:
+    """A [camera.*] section: the video, its clock and the plane's scale and origin."""
+    out = {"video": video, "fps": fps, "sample_every": sample_every, "mm_per_px": mm_per_px,
+           "origin_px": list(origin_px)}
+    if travel is not None:
+        out["travel"] = travel
+    return {**out, "water_line_y_mm": water_line_y_mm, "t0_s": t0_s, **more}
+
