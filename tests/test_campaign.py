@@ -15,6 +15,7 @@ import time
 
 import pytest
 
+from conftest import PAPER_SMALL_MC
 from pipeline.cli import main
 from test_validate import make_run
 
@@ -131,19 +132,18 @@ def test_monte_carlo_and_sweep_as_tasks_give_the_same_bytes(tmp_path):
         assert p.read_bytes() == (tmp_path / "s2/cases" / p.name).read_bytes()
 
 
-def test_tracking_tasks_give_what_one_validate_gives(tmp_path):
+def test_tracking_tasks_give_what_one_validate_gives(paper_small, paper_small_validated,
+                                                     tmp_path):
     # a run with both cameras: its two tracking stages run as tasks of their own
     # on 2 workers, the rest on their outcomes; oracle: `waterentry validate`
-    # alone, every processed file and the report byte for byte
-    from pipeline.synth.runfolder import write_run
-    from pipeline.synth.scenarios import make_scenario
-
-    run = tmp_path / "runs" / "paper-small"
-    write_run(run, make_scenario("paper", 0, scale=0.5, underwater_s=0.12))
-    alone, tasks = tmp_path / "alone", tmp_path / "tasks"
-    assert main(["validate", str(run), "--root", str(alone), "--mc", "8", "--quiet"]) == 0
+    # alone (the session's validation of the run), every processed file and the
+    # report byte for byte
+    run = paper_small
+    rc, alone = paper_small_validated
+    assert rc == 0
+    tasks = tmp_path / "tasks"
     argv = ["campaign", str(run), "--out", str(tmp_path / "out"), "--root", str(tasks),
-            "--workers", "2", "--mc", "8", "--quiet"]
+            "--workers", "2", "--mc", str(PAPER_SMALL_MC), "--quiet"]
     assert main(argv) == 0
     (o,) = json.loads((tmp_path / "out" / "campaign.json").read_text())["runs"]
     assert o["error"] is None

@@ -12,6 +12,7 @@ import ast
 import hashlib
 import json
 import math
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -496,11 +497,11 @@ def test_stored_paper_fit_is_the_table1_fit():
     assert abs(stored.slope_rms_deg - fresh.slope_rms_deg) < 1e-9
 
 
-def test_videos_only_renders_the_videos_and_nothing_else(tmp_path):
-    run = tmp_path / "run"
+def test_videos_only_renders_the_videos_and_nothing_else(steep_small, tmp_path):
+    run = tmp_path / "run"      # a copy of the session's `synth steep --seed 3 --small` run
+    shutil.copytree(steep_small, run)
     cli = [sys.executable, "-m", "pipeline", "synth", str(run), "--scenario", "steep",
            "--seed", "3", "--small", "--quiet"]
-    subprocess.run(cli, check=True, capture_output=True)
     before = {p.relative_to(run): (p.read_bytes(), p.stat().st_mtime_ns)
               for p in run.rglob("*") if p.is_file()}
     for name in ("onshore.mp4", "underwater.mp4"):

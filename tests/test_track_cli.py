@@ -228,14 +228,17 @@ def test_bad_every_and_unknown_camera(run_dir, tmp_path):
 
 
 @pytest.mark.parametrize("scenario,seed", [("steep", 3), ("bright", 2)])
-def test_end_to_end_on_a_synthetic_run(tmp_path, scenario, seed):
+def test_end_to_end_on_a_synthetic_run(tmp_path, scenario, seed, request):
     # oracle: truth/onshore.csv of a run written by `waterentry synth --small` (mp4v
     # encoded, so the codec is part of the test); tolerances: the targets
     from pipeline.cli import main
 
-    run = tmp_path / "run"
-    assert main(["synth", str(run), "--scenario", scenario, "--seed", str(seed), "--small",
-                 "--quiet"]) == 0
+    if (scenario, seed) == ("steep", 3):    # the session's run of that scenario and seed
+        run = request.getfixturevalue("steep_small")
+    else:
+        run = tmp_path / "run"
+        assert main(["synth", str(run), "--scenario", scenario, "--seed", str(seed), "--small",
+                     "--quiet"]) == 0
     out = tmp_path / "track.csv"
     r = track(run / "onshore.mp4", "--run", run / "run.toml", "--camera", "onshore",
               "--every", 1, "--out", out, "--quiet")

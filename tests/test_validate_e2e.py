@@ -14,25 +14,20 @@ import math
 import pytest
 from pypdf import PdfReader
 
+from conftest import PAPER_SMALL_MC
 from pipeline.cli import main
 
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    from pipeline.synth.runfolder import write_run
-    from pipeline.synth.scenarios import make_scenario
-
-    d = tmp_path_factory.mktemp("e2e") / "paper-small"
-    write_run(d, make_scenario("paper", 0, scale=0.5, underwater_s=0.12))
-    return d
+def run_dir(paper_small):
+    return paper_small
 
 
 @pytest.fixture(scope="module")
-def validated(run_dir, tmp_path_factory):
-    root = tmp_path_factory.mktemp("root")
-    rc = main(["validate", str(run_dir), "--root", str(root), "--mc", "20", "--quiet"])
+def validated(paper_small_validated, run_dir):
+    rc, root = paper_small_validated
     proc = root / "data" / "processed" / run_dir.name
     return rc, root, proc, json.loads((proc / "comparison.json").read_text())
 
@@ -41,7 +36,7 @@ def test_exit_0_and_verdict(validated):
     rc, root, proc, comp = validated
     assert rc == 0
     assert comp["entry_state_source"] == "measured"
-    assert comp["mc"]["n"] == 20
+    assert comp["mc"]["n"] == PAPER_SMALL_MC
     for f in ("track_onshore.csv", "track_underwater.csv", "entry_state.json", "accel.csv",
               "accel_summary.json", "sim.csv", "mc_summary.json", "frame_onshore.png",
               "frame_underwater.png", "provenance.json"):
@@ -93,7 +88,8 @@ def test_report_shows_the_numbers(validated, run_dir):
 def test_reproducible_bytes(validated, run_dir, tmp_path):
     _, root, proc, _ = validated
     root2 = tmp_path / "again"
-    assert main(["validate", str(run_dir), "--root", str(root2), "--mc", "20", "--quiet"]) == 0
+    assert main(["validate", str(run_dir), "--root", str(root2), "--mc", str(PAPER_SMALL_MC),
+                 "--quiet"]) == 0
     for sub in (f"data/processed/{run_dir.name}", f"reports/{run_dir.name}"):
         a = sorted((root / sub).iterdir())
         b = sorted((root2 / sub).iterdir())
