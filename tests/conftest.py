@@ -7,8 +7,6 @@ they do their other helper modules.
 
 from __future__ import annotations
 
-import math
-
 import pytest
 
 # the shipped run's vehicle (the paper's body), in nearly every hand-made run
@@ -16,34 +14,16 @@ VEHICLE = {"length_m": 2.0, "mass_kg": 65.1, "cg_from_tail_m": 1.08, "pitch_iner
 WATER = {"density_kgm3": 1000.0, "g_ms2": 9.81}
 
 
-def toml_value(v) -> str:
-    """A Python value as TOML: bool, int, float, str, or a list of them."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            raise ValueError(f"TOML has no {v!r} here")
-        return repr(float(v))      # a numpy float64 too
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    if hasattr(v, "item"):          # a numpy scalar
-        return toml_value(v.item())
-    raise TypeError(f"no TOML form for {type(v).__name__}")
-
-
 def run_toml(name: str, sections: dict | None = None, vehicle: dict | None = None,
              **run) -> str:
     """run.toml text: [run] with ``name`` and the keys ``run``, [vehicle] the shipped
     vehicle with the keys of ``vehicle`` changed or added, then each of ``sections``
     ({"camera.onshore": {...}, ...}) in order."""
+    from pipeline.synth.runfolder import toml_section  # the writer of synth's run.toml
+
     doc = {"run": {"name": name, **run}, "vehicle": {**VEHICLE, **(vehicle or {})},
            **(sections or {})}
-    return "".join(f"[{sec}]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in keys.items())
-                   for sec, keys in doc.items())
+    return "".join(toml_section(sec, keys) for sec, keys in doc.items())
 
 
 def camera_section(video: str, fps, sample_every: int, mm_per_px: float, origin_px,

@@ -34,7 +34,7 @@ def clip_summary(clip: Clip) -> dict:
 
 def run_toml(clips: list[Clip], command: str) -> str:
     """run.toml of a corpus run folder (one [camera.*] section per clip)."""
-    from pipeline.synth.runfolder import _section
+    from pipeline.synth.runfolder import toml_section
 
     c0 = clips[0]
     head = [f"# Corpus clip written by `{command}`.",
@@ -43,7 +43,7 @@ def run_toml(clips: list[Clip], command: str) -> str:
             f"# Seed {c0.seed}: {'tuning' if c0.seed < EVALUATION_SEED else 'evaluation'} "
             "range (seeds >= 1000 are never looked at while tuning)."]
     out = "\n".join(head) + "\n\n"
-    out += _section("run", dict(name=f"corpus-{c0.family}-seed{c0.seed}",
+    out += toml_section("run", dict(name=f"corpus-{c0.family}-seed{c0.seed}",
                                 description=f"Corpus clip, family {c0.family}: "
                                             f"{FAMILIES[c0.family]}. Not a recording.",
                                 synthetic=True))
@@ -52,10 +52,10 @@ def run_toml(clips: list[Clip], command: str) -> str:
                pitch_inertia_kgm2=round(40.0 * c0.length_m ** 3 / 12.0, 4))
     if c0.shape_kind != "paper":
         veh["shape_csv"] = "shape.csv"
-    out += _section("vehicle", veh)
-    out += _section("water", dict(density_kgm3=1000.0, g_ms2=9.81))
+    out += toml_section("vehicle", veh)
+    out += toml_section("water", dict(density_kgm3=1000.0, g_ms2=9.81))
     for c in clips:
-        out += _section(f"camera.{c.camera}", dict(
+        out += toml_section(f"camera.{c.camera}", dict(
             video=c.video_name, fps=c.fps, sample_every=1, mm_per_px=float(c.mm_per_px),
             origin_px=[float(c.origin_px[0]), float(c.origin_px[1])], travel=int(c.travel),
             water_line_y_mm=round(float(c.water_line_y_mm), 6), t0_s=0.0))
@@ -63,7 +63,7 @@ def run_toml(clips: list[Clip], command: str) -> str:
     for c in clips:
         truth[c.camera] = f"truth/{c.camera}.csv"
     truth["clip"] = "truth/clip.json"
-    out += _section("truth", truth)
+    out += toml_section("truth", truth)
     return out.rstrip("\n") + "\n"
 
 

@@ -43,7 +43,9 @@ TOLERANCES = dict(slope_rms_deg=4.0, slope_change_rms_deg=1.0, cg_rms_mm=120.0,
 SIMULATION = dict(dt_s=1e-4, t_end_s=0.15, wetted="geometric")
 
 
-def _toml_value(v) -> str:
+def toml_value(v) -> str:
+    """A value of run.toml as TOML: bool, int, float (a numpy scalar too), str, or a
+    list of them; ValueError for a non-finite number, TypeError for anything else."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
@@ -53,15 +55,18 @@ def _toml_value(v) -> str:
     if isinstance(v, float):
         if not math.isfinite(v):
             raise ValueError(v)
-        r = repr(v)
+        r = repr(float(v))
         return r if ("." in r or "e" in r) else r + ".0"
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if hasattr(v, "item"):          # a numpy scalar
+        return toml_value(v.item())
     raise TypeError(type(v))
 
 
-def _section(name: str, items: dict) -> str:
-    return f"[{name}]\n" + "".join(f"{k} = {_toml_value(v)}\n" for k, v in items.items()) + "\n"
+def toml_section(name: str, items: dict) -> str:
+    """``[name]`` and its ``key = value`` lines, a blank line after them."""
+    return f"[{name}]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in items.items()) + "\n"
 
 
 def entry_state_json(sc: Scenario) -> dict:
@@ -100,21 +105,21 @@ def run_toml(sc: Scenario, peaks: dict, accel_format: str) -> str:
                  "# truth (truth/); they are not a recording."]
     out = "\n".join(head) + "\n\n"
     name = "paper-30deg-0.7MPa" if sc.published else f"synth-{sc.name}-seed{sc.seed}"
-    out += _section("run", dict(name=name, description=sc.description, synthetic=True))
-    out += _section("vehicle", dict(length_m=sc.length_m, mass_kg=sc.mass_kg,
+    out += toml_section("run", dict(name=name, description=sc.description, synthetic=True))
+    out += toml_section("vehicle", dict(length_m=sc.length_m, mass_kg=sc.mass_kg,
                                     cg_from_tail_m=sc.cg_from_tail_m,
                                     pitch_inertia_kgm2=sc.pitch_inertia_kgm2))
-    out += _section("water", dict(density_kgm3=sc.density_kgm3, g_ms2=sc.g_ms2))
+    out += toml_section("water", dict(density_kgm3=sc.density_kgm3, g_ms2=sc.g_ms2))
     for cname in ("onshore", "underwater"):
         c = cams[cname]
         view = (dict(calibration=f"calibration/{cname}.json") if cname in sc.rigs else
                 dict(mm_per_px=float(c.mm_per_px),
                      origin_px=[float(c.origin_px[0]), float(c.origin_px[1])]))
-        out += _section(f"camera.{cname}", dict(
+        out += toml_section(f"camera.{cname}", dict(
             video=f"{cname}.mp4", fps=c.fps, sample_every=c.sample_every, **view,
             travel=int(c.travel), water_line_y_mm=round(float(c.water_line_y_mm), 6),
             t0_s=float(c.t0_s)))
-    out += _section("accelerometer", dict(mcap="accel.mcap", topic="/accel",
+    out += toml_section("accelerometer", dict(mcap="accel.mcap", topic="/accel",
                                           sensor_from_tail_m=sc.sensor_from_tail_m,
                                           entry_log_time_ns=ENTRY_LOG_TIME_NS))
     physics = sc.options.get("physics_truth") or {}
@@ -125,7 +130,7 @@ def run_toml(sc: Scenario, peaks: dict, accel_format: str) -> str:
         entry_model = physics_hydro(physics).entry_model
         if entry_model != "geometric":
             sim = dict(SIMULATION, entry_model=entry_model)
-    out += _section("simulation", sim)
+    out += toml_section("simulation", sim)
     if sc.published:
         ref = dict(PAPER_REFERENCE)
         es = PAPER_ENTRY_REF
@@ -136,10 +141,10 @@ def run_toml(sc: Scenario, peaks: dict, accel_format: str) -> str:
                    table="reference/table.csv", peak_radial_g=peaks["peak_radial_g"],
                    peak_time_s=peaks["peak_radial_time_s"])
         es = {k: es_t[k] for k in ("vx_ms", "vy_ms", "omega_degs", "theta_deg", "alpha_deg")}
-    out += _section("reference", ref)
-    out += _section("reference.entry_state", es)
-    out += _section("tolerances", TOLERANCES)
-    out += _section("truth", dict(
+    out += toml_section("reference", ref)
+    out += toml_section("reference.entry_state", es)
+    out += toml_section("tolerances", TOLERANCES)
+    out += toml_section("truth", dict(
         scenario=sc.name, seed=sc.seed, onshore="truth/onshore.csv",
         underwater="truth/underwater.csv", entry_state="truth/entry_state.json",
         accel="truth/accel.json", accel_format=accel_format))
