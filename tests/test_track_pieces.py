@@ -1,8 +1,9 @@
-"""On-shore tracking in pieces: the rows do not depend on how the pieces run.
+"""Tracking in pieces: the rows do not depend on how the pieces run.
 
 Oracle: bodies rendered from ``Shape.radius`` (Eq. 1) at known poses
 (``tests/test_vision.render_body``); the issue's 1 px target on head and tail,
-with the 0.35 px of the exact-silhouette test as tolerance.
+with the 0.35 px of the exact-silhouette test as tolerance. Under water: a
+scene of ``tests/uw_scenes.py`` (its own renderer) and its drawn poses.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pipeline.errors import InputError
 from pipeline.vision import pieces as T
 from pipeline.vision import track_frames
 from test_vision import camera, render_body
+import uw_scenes
 
 MPP = 16.0
 
@@ -36,18 +38,65 @@ def _moving_body(n, size=(200, 300), seed=5):
 @pytest.fixture
 def short_pieces(monkeypatch):
     # a short sequence cut in pieces as a long one would be
-    monkeypatch.setattr(T, "CHUNK_MIN_FRAMES", 10)
+    monkeypatch.setitem(T.CHUNK_MIN_FRAMES, "air", 10)
+    monkeypatch.setitem(T.CHUNK_MIN_FRAMES, "water", 10)
 
 
-def test_chunk_bounds_depend_on_the_frame_count_only():
-    assert T.chunk_bounds(150, "air") == [(0, 0, 150)]
-    assert T.chunk_bounds(1000, "water") == [(0, 0, 1000)]
-    pieces = T.chunk_bounds(1001, "air")
+@pytest.mark.parametrize("medium, n_short", [("air", 150), ("water", 40)])
+def test_chunk_bounds_depend_on_the_frame_count_only(medium, n_short):
+    assert T.chunk_bounds(n_short, medium) == [(0, 0, n_short)]
+    pieces = T.chunk_bounds(1001, medium)
     assert len(pieces) == T.CHUNKS
     assert pieces[0][:2] == (0, 0) and pieces[-1][2] == 1001
     for (_, _, end), (warm, start, _) in zip(pieces[:-1], pieces[1:]):
-        assert start == end and warm == start - T.WARMUP
+        assert start == end and warm == start - T.WARMUP[medium]
 
+
+def test_under_water_pieces(tmp_path, monkeypatch):
+    # the noisy FFV1 scene with wakes (40 frames) cut in two pieces: the same
+    # rows forked or one after the other; the first piece's rows those of one
+    # piece; the second piece, which starts with its own search and warm-up,
+    # keeps as many ok rows as one piece does there, as accurate (its RMS
+    # within 0.2 px of one piece's: this noisy scene's ok rows are 1-2 px RMS
+    # off either way)
+    import cv2
+    from pipeline.adapter import vision_camera
+    from pipeline.config import load_run
+
+    truth = uw_scenes.write_scene(tmp_path, uw_scenes.SCENES["ffv1"])
+    cap = cv2.VideoCapture(str(tmp_path / "underwater.avi"))
+    frames = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        frames.append((len(frames), cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)))
+    cam = vision_camera(load_run(tmp_path / "run.toml"), "underwater")
+    bg = np.zeros(frames[0][1].shape, np.float32)
+    whole = track_frames(iter(frames), bg, cam)
+    monkeypatch.setitem(T.CHUNK_MIN_FRAMES, "water", 10)
+    pieces = T.chunk_bounds(len(frames), "water")
+    assert len(pieces) == 2
+    forked = track_frames(iter(frames), bg, cam)
+    monkeypatch.setattr(T, "_fork_context", lambda: None)
+    serial = track_frames(iter(frames), bg, cam)
+    assert forked.equals(serial)
+    assert forked["frame"].tolist() == list(range(len(frames)))
+    first = pieces[0][2]
+    assert forked.iloc[:first].equals(whole.iloc[:first])
+    tt = truth.set_index("frame")
+
+    def second_piece(df):
+        eh = np.hypot(df.head_u_px - tt.hu, df.head_v_px - tt.hv).to_numpy()
+        et = np.hypot(df.tail_u_px - tt.tu, df.tail_v_px - tt.tv).to_numpy()
+        ok = df["ok"].to_numpy() == 1
+        ok[:first] = False
+        return ok.sum(), np.sqrt(np.mean(eh[ok] ** 2)), np.sqrt(np.mean(et[ok] ** 2))
+
+    n1, h1, t1 = second_piece(whole)
+    n2, h2, t2 = second_piece(forked)
+    assert n1 >= 5 and n2 >= n1
+    assert h2 < h1 + 0.2 and t2 < t1 + 0.2
 
 def test_pieces_give_the_same_rows_forked_or_one_after_the_other(short_pieces, monkeypatch):
     frames, truth = _moving_body(24)

@@ -11,24 +11,28 @@ from __future__ import annotations
 from pipeline.vision.tracker import detect_frames
 
 # Pieces run in parallel (forked worker processes) where the platform forks
-# and has a second core, one after the other otherwise. Under water the
-# tracker keeps state across the whole run (a lost body, the orientation
-# settled by the motion) and runs in one piece.
-CHUNK_MIN_FRAMES = 200
+# and has a second core, one after the other otherwise. An under-water frame
+# costs ten times an on-shore one, so shorter sequences are split there, and
+# its tracker needs more frames to start (a whole-frame search, two
+# measurements for a velocity, three more to settle the orientation); the
+# orientation of the whole track by its motion is decided once all pieces
+# are measured (:func:`pipeline.vision.underwater_orient.orient_by_motion`).
+CHUNK_MIN_FRAMES = {"air": 200, "water": 48}
 CHUNKS = 2
-WARMUP = 4
+WARMUP = {"air": 4, "water": 8}
 
 
 def chunk_bounds(n: int, medium: str) -> list[tuple[int, int, int]]:
     """Pieces ``(warm, start, end)`` of a sequence of ``n`` frames (indices into it).
 
     Rows ``start:end`` of each piece are kept; rows ``warm:start`` only warm
-    its tracker up. One piece under water and below ``CHUNK_MIN_FRAMES``.
+    its tracker up. One piece below ``CHUNK_MIN_FRAMES`` of the medium.
     """
-    if medium == "water" or n < CHUNK_MIN_FRAMES:
+    key = "water" if medium == "water" else "air"
+    if n < CHUNK_MIN_FRAMES[key]:
         return [(0, 0, n)]
     edges = [round(i * n / CHUNKS) for i in range(CHUNKS + 1)]
-    return [(max(0, a - WARMUP), a, b) for a, b in zip(edges[:-1], edges[1:])]
+    return [(max(0, a - WARMUP[key]), a, b) for a, b in zip(edges[:-1], edges[1:])]
 
 
 class _Counted:
@@ -81,11 +85,13 @@ def detect_pieces(frames, pieces, background, ctx, medium, progress):
     The first piece is measured here; the others, where the platform forks,
     in worker processes at the same time (they see the frames without a
     copy), else here one after the other. The rows are the same either way.
+    Under water the detections are not yet oriented by the motion (the
+    caller does that on the whole track).
     """
     def run(piece, prog):
         warm, start, end = piece
         dets = detect_frames(frames[warm:end], background, ctx, medium,
-                             progress=_Skip(prog, start - warm))
+                             progress=_Skip(prog, start - warm), orient=False)
         return dets[start - warm:]
 
     mpc = _fork_context()

@@ -256,7 +256,7 @@ def track_frames(frames, background: np.ndarray, camera: CameraModel,
     h, w = background.shape
     ctx = FrameContext(body, (h, w), camera.usable_rows(h, medium))
     with _opencv_threads(OPENCV_THREADS):
-        if parallel and medium != "water":
+        if parallel:
             frames = list(frames)
             pieces = chunk_bounds(len(frames), medium)
         else:
@@ -270,6 +270,10 @@ def track_frames(frames, background: np.ndarray, camera: CameraModel,
                                      None if held else sink, progress)
             else:
                 dets = detect_pieces(frames, pieces, background, ctx, medium, progress)
+                if medium == "water":
+                    from pipeline.vision.underwater_orient import orient_by_motion
+
+                    orient_by_motion(dets)
             if medium != "water":
                 flag_track(dets)
             if sink is not None and held:

@@ -244,11 +244,13 @@ def flag_track(dets: list[tuple[int, Detection]]) -> int:
     return n
 
 
-def detect_frames(frames, background, ctx, medium, sink=None, progress=None):
+def detect_frames(frames, background, ctx, medium, sink=None, progress=None, orient=True):
     """Detections ``[(k, Detection)]`` of a sequence, by one tracker, in order.
 
     ``sink`` (``add(k, image, detection)``) receives every frame's detection
-    (under water once the orientation of the run is settled).
+    (under water once the orientation of the run is settled). Under water
+    the runs of the track are oriented by their motion unless ``orient`` is
+    false (a piece of a longer track; its caller orients the whole).
     """
     fore = Foreground(background, ctx.usable_rows, reduction_factor(ctx.body))
     tracker = OnshoreTracker(ctx)
@@ -272,7 +274,8 @@ def detect_frames(frames, background, ctx, medium, sink=None, progress=None):
         if progress is not None:
             progress.update()
     if uw is not None:
-        orient_by_motion(dets)
+        if orient:
+            orient_by_motion(dets)
         if sink is not None:
             for (k, img), (_, det) in zip(held, dets):
                 sink.add(k, img, det)

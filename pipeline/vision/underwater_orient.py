@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.vision.body import Detection
+from pipeline.vision.fitting import line_fit
 from pipeline.vision.underwater_params import PARAMS, UnderwaterParams
 
 
@@ -58,8 +59,54 @@ def _motion(dets: list, i: int, j: int, axis_of: int):
     return float((_seen_point(dj) - _seen_point(di)) @ u)
 
 
-def _run_vote(dets: list, run: list, measured: list) -> float:
-    """Summed motion along the axis over a run (``measured``: indices measured at the start)."""
+def _mid_velocity(dets: list, i: int, ends: list, p: UnderwaterParams = PARAMS):
+    """Velocity [px per frame] of the mid-point about detection ``i``, or None.
+
+    From the detections with both ends measured (``ends``, indices) nearest
+    to it in time, ``vel_frames`` on either side, across runs: their
+    mid-points do not depend on the orientation, so frames measured either
+    way round all count. A robust line per coordinate against the frame
+    number; None with fewer than ``vel_min_points`` of them or a span under
+    ``vel_min_span`` frames.
+    """
+    k0 = dets[i][0]
+    pos = np.searchsorted([dets[j][0] for j in ends], k0)
+    near = ends[max(0, pos - p.vel_frames):pos + p.vel_frames + (1 if pos < len(ends)
+                                                                  and ends[pos] == i else 0)]
+    if len(near) < p.vel_min_points:
+        return None
+    k = np.array([dets[j][0] for j in near], float) - k0
+    if k.max() - k.min() < p.vel_min_span:
+        return None
+    mid = np.array([0.5 * (dets[j][1].head_px + dets[j][1].tail_px) for j in near])
+    w = np.ones(len(near))
+    return np.array([line_fit(k, mid[:, 0], w)[1], line_fit(k, mid[:, 1], w)[1]])
+
+
+def _run_vote(dets: list, run: list, measured: list, p: UnderwaterParams = PARAMS) -> float:
+    """Motion along the axis over a run [px] (``measured``: indices measured at the start).
+
+    Where frames with both ends measured lie about the run, the mid-point's
+    velocity over them (:func:`_mid_velocity`, across runs) times the
+    frames of the run, projected on each frame's axis: a body moving a
+    pixel a frame or less, measured to a pixel, splits into short runs
+    whose own motion is noise. Else the motion of a common point from frame
+    to frame within the run.
+    """
+    ends = [i for i in measured if dets[i][1].cg_from == "ends"]
+    vote, used = 0.0, 0
+    for n_, i in enumerate(run):
+        v = _mid_velocity(dets, i, ends, p)
+        if v is None:
+            continue
+        d = dets[i][1]
+        u = d.head_px - d.tail_px
+        gap = (dets[run[n_ + 1]][0] - dets[i][0]) if n_ + 1 < len(run) else (
+            dets[i][0] - dets[run[n_ - 1]][0] if n_ > 0 else 1)
+        vote += float(v @ u) / float(np.hypot(*u)) * gap
+        used += 1
+    if used:
+        return vote
     vote, pairs = 0.0, 0
     for i, j in zip(run[:-1], run[1:]):
         m = _motion(dets, i, j, i)
@@ -71,7 +118,6 @@ def _run_vote(dets: list, run: list, measured: list) -> float:
     # unmeasured ones, say): the motion of each of its frames with both ends
     # measured from the nearest such frames before and after it (their
     # mid-points do not depend on the orientation)
-    ends = [i for i in measured if dets[i][1].cg_from == "ends"]
     before = [j for j in ends if j < run[0]]
     after = [j for j in ends if j > run[-1]]
     for i in run:
@@ -102,7 +148,7 @@ def orient_by_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
     measured = [i for i, (_, d) in enumerate(dets) if d.head_px is not None]
     swapped = 0
     for run in _runs(dets):
-        vote = _run_vote(dets, run, measured)
+        vote = _run_vote(dets, run, measured, p)
         if vote < 0:
             for i in run:
                 k, d = dets[i]

@@ -25,7 +25,7 @@ class UnderwaterParams:
     canny_high_pct: float = 97.0        # percentile of the gradient magnitude: Canny's high threshold
     canny_low_ratio: float = 0.4        # low threshold / high
     # 2. line pairs
-    hough_step_deg: float = 0.25
+    hough_step_deg: float = 0.5         # angle bins (pairs need 4 deg; the strip refines the axis)
     hough_votes_px: int = 20            # votes: the larger of this and a share of L
     hough_votes_L: float = 0.08
     hough_len_px: float = 20.0          # shortest segment: the larger of this and a share of L
@@ -110,6 +110,10 @@ class UnderwaterParams:
     extrapolate_max: float = 6.0        # sampling gaps (of the last one) a prediction reaches
     lost_after: int = 3                 # sampled frames without a measurement: track dropped
     motion_min_px: float = 1.0          # a track moving stern first by more is turned
+    vel_frames: int = 8                 # detections with both ends either side of a frame: its
+    #                                     mid-point velocity for the motion rule
+    vel_min_points: int = 4             # fewer: the run's own frame-to-frame motion
+    vel_min_span: int = 3               # frames the velocity's points must span
     settled_frames: int = 3             # measurements in a row moving nose first by more:
     #                                     the predicted orientation only is refined
 

@@ -14,18 +14,39 @@ from pipeline.vision.body import BodyModel
 from pipeline.vision.fitting import line_fit as _line_fit
 from pipeline.vision.underwater_params import PARAMS, UnderwaterParams
 
+SAMPLE_STEP = 4   # px: the grid of the frame's order statistics in the search
+
 
 def _coherence(gx: np.ndarray, gy: np.ndarray, sigma: float) -> np.ndarray:
-    """Structure-tensor coherence of the gradient ``(gx, gy)`` over a Gaussian window ``sigma``.
+    """Structure-tensor coherence of the gradient ``(gx, gy)`` over a window of ``sigma``.
 
+    The window is two box filters whose widths give the variance ``sigma**2``
+    (a trapezoid close to the Gaussian, a fifth of its time at sigma 4).
     (Averaged on a half-size grid it was 3 times faster, but moved the
     coherence enough to lose a fully visible frame of the synthetic paper
     run, seed 0.)
     """
     import cv2
 
-    j = [cv2.GaussianBlur(a * b, (0, 0), sigma) for a, b in ((gx, gx), (gy, gy), (gx, gy))]
+    w1, w2 = box_widths(sigma)
+    j = [cv2.blur(cv2.blur(a * b, (w1, w1)), (w2, w2)) for a, b in ((gx, gx), (gy, gy), (gx, gy))]
     return np.sqrt((j[0] - j[1]) ** 2 + 4 * j[2] ** 2) / (j[0] + j[1] + 1e-6)
+
+
+def box_widths(sigma: float) -> tuple[int, int]:
+    """Two odd box widths ``w1 <= w2`` (``w2 = w1 + 2``) whose successive filtering has
+    a variance ``(w1**2 - 1) / 12 + (w2**2 - 1) / 12`` nearest to ``sigma**2``."""
+    best = None
+    for w1 in range(1, 4 * int(np.ceil(sigma)) + 3, 2):
+        var = ((w1 ** 2 - 1) + ((w1 + 2) ** 2 - 1)) / 12.0
+        if best is None or abs(var - sigma ** 2) < abs(best[0] - sigma ** 2):
+            best = (var, w1)
+    return best[1], best[1] + 2
+
+
+def _subsample(a: np.ndarray, step: int = SAMPLE_STEP) -> np.ndarray:
+    """Every ``step``-th pixel of every ``step``-th row (order statistics of the frame)."""
+    return a[::step, ::step]
 
 
 def _coherent_edges(med: np.ndarray, p: UnderwaterParams) -> np.ndarray | None:
@@ -33,17 +54,23 @@ def _coherent_edges(med: np.ndarray, p: UnderwaterParams) -> np.ndarray | None:
     import cv2
 
     ok = np.isfinite(med)
-    img = np.where(ok, med, np.nanmedian(med) if ok.any() else 0.0).astype(np.float32)
+    sub = _subsample(med)
+    sub = sub[np.isfinite(sub)]
+    img = np.where(ok, med, float(np.median(sub)) if sub.size else 0.0).astype(np.float32)
     g = cv2.GaussianBlur(img, (0, 0), p.search_blur_sigma)
     gx = cv2.Sobel(g, cv2.CV_32F, 1, 0)
     gy = cv2.Sobel(g, cv2.CV_32F, 0, 1)
     coh = _coherence(gx, gy, p.coherence_sigma)
-    mag = np.hypot(gx, gy)
+    mag = cv2.magnitude(gx, gy)
     k = p.search_border_px
     er = cv2.erode(ok.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
     if not er.any():
         return None
-    hi_t = float(np.percentile(mag[er], p.canny_high_pct))
+    # the percentile on a sparse grid of the view (a sixteenth of its pixels)
+    vals = _subsample(mag)[_subsample(er)]
+    if vals.size == 0:
+        vals = mag[er]
+    hi_t = float(np.percentile(vals, p.canny_high_pct))
     if not hi_t > 0:
         return None
     edges = cv2.Canny(np.clip(gx, -32767, 32767).astype(np.int16),
