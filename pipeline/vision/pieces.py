@@ -19,7 +19,7 @@ from pipeline.vision.tracker import detect_frames
 # are measured (:func:`pipeline.vision.underwater_orient.orient_by_motion`).
 CHUNK_MIN_FRAMES = {"air": 200, "water": 48}
 CHUNKS = 2
-WARMUP = {"air": 4, "water": 8}
+WARMUP = {"air": 4, "water": 12}
 
 
 def chunk_bounds(n: int, medium: str) -> list[tuple[int, int, int]]:
