@@ -53,17 +53,17 @@ def test_chunk_bounds_depend_on_the_frame_count_only(medium, n_short):
 
 
 def test_under_water_pieces(tmp_path, monkeypatch):
-    # the noisy FFV1 scene with wakes (40 frames) cut in two pieces: the same
+    # the pitch-over scene with a wake (44 frames) cut in two pieces: the same
     # rows forked or one after the other; the first piece's rows those of one
     # piece; the second piece, which starts with its own search and warm-up,
     # keeps as many ok rows as one piece does there, as accurate (its RMS
-    # within 0.2 px of one piece's: this noisy scene's ok rows are 1-2 px RMS
+    # within 0.2 px of one piece's: the scene's ok rows are 1-2 px RMS
     # off either way)
     import cv2
     from pipeline.adapter import vision_camera
     from pipeline.config import load_run
 
-    truth = uw_scenes.write_scene(tmp_path, uw_scenes.SCENES["ffv1"])
+    truth = uw_scenes.write_scene(tmp_path, uw_scenes.SCENES["pitch"])
     cap = cv2.VideoCapture(str(tmp_path / "underwater.avi"))
     frames = []
     while True:

@@ -271,9 +271,9 @@ def track_frames(frames, background: np.ndarray, camera: CameraModel,
             else:
                 dets = detect_pieces(frames, pieces, background, ctx, medium, progress)
                 if medium == "water":
-                    from pipeline.vision.underwater_orient import orient_by_motion
+                    from pipeline.vision.underwater import finish_track
 
-                    orient_by_motion(dets)
+                    finish_track(dets, body.length_px)
             if medium != "water":
                 flag_track(dets)
             if sink is not None and held:

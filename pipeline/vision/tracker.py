@@ -249,14 +249,16 @@ def detect_frames(frames, background, ctx, medium, sink=None, progress=None, ori
 
     ``sink`` (``add(k, image, detection)``) receives every frame's detection
     (under water once the orientation of the run is settled). Under water
-    the runs of the track are oriented by their motion unless ``orient`` is
-    false (a piece of a longer track; its caller orients the whole).
+    the track-level rules (:func:`pipeline.vision.underwater.finish_track`:
+    orientation by the motion, the stern check) are applied unless
+    ``orient`` is false (a piece of a longer track; its caller applies them
+    to the whole).
     """
     fore = Foreground(background, ctx.usable_rows, reduction_factor(ctx.body))
     tracker = OnshoreTracker(ctx)
     uw = None
     if medium == "water":  # the under-water method: loaded for the cameras that need it
-        from pipeline.vision.underwater import UnderwaterTracker, orient_by_motion
+        from pipeline.vision.underwater import UnderwaterTracker, finish_track
 
         uw = UnderwaterTracker(ctx)
     dets: list[tuple[int, Detection]] = []
@@ -275,7 +277,7 @@ def detect_frames(frames, background, ctx, medium, sink=None, progress=None, ori
             progress.update()
     if uw is not None:
         if orient:
-            orient_by_motion(dets)
+            finish_track(dets, ctx.body.length_px)
         if sink is not None:
             for (k, img), (_, det) in zip(held, dets):
                 sink.add(k, img, det)

@@ -67,12 +67,12 @@ import numpy as np
 
 from pipeline.vision.body import Detection, FrameContext
 from pipeline.vision.underwater_measure import FrameMeasurer
-from pipeline.vision.underwater_orient import orient_by_motion, swap
+from pipeline.vision.underwater_orient import finish_track, orient_by_motion, swap
 from pipeline.vision.underwater_params import PARAMS, UnderwaterParams
 from pipeline.vision.underwater_frame import UnderwaterFrame, preprocess
 from pipeline.vision.underwater_search import line_pair_axes
 
-__all__ = ["UnderwaterTracker", "UnderwaterParams", "PARAMS", "orient_by_motion",
+__all__ = ["UnderwaterTracker", "UnderwaterParams", "PARAMS", "orient_by_motion", "finish_track",
            "preprocess", "line_pair_axes"]
 
 

@@ -62,24 +62,24 @@ def _motion(dets: list, i: int, j: int, axis_of: int):
 def _mid_velocity(dets: list, i: int, ends: list, p: UnderwaterParams = PARAMS):
     """Velocity [px per frame] of the mid-point about detection ``i``, or None.
 
-    From the detections with both ends measured (``ends``, indices) nearest
-    to it in time, ``vel_frames`` on either side, across runs: their
-    mid-points do not depend on the orientation, so frames measured either
-    way round all count. A robust line per coordinate against the frame
-    number; None with fewer than ``vel_min_points`` of them or a span under
-    ``vel_min_span`` frames.
+    From the ``2 vel_frames`` detections with both ends measured (``ends``,
+    indices) nearest to it in time, across runs: their mid-points do not
+    depend on the orientation, so frames measured either way round all
+    count; the nearest in time, so that a lone detection long before or
+    after (a reflection before the entry, say) does not lever the line. A
+    robust line per coordinate against the frame number; None with fewer
+    than ``vel_min_points`` of them or a span under ``vel_min_span`` frames.
     """
     k0 = dets[i][0]
-    pos = np.searchsorted([dets[j][0] for j in ends], k0)
-    near = ends[max(0, pos - p.vel_frames):pos + p.vel_frames + (1 if pos < len(ends)
-                                                                  and ends[pos] == i else 0)]
-    if len(near) < p.vel_min_points:
+    ks = np.array([dets[j][0] for j in ends], float)
+    if len(ks) < p.vel_min_points:
         return None
-    k = np.array([dets[j][0] for j in near], float) - k0
+    order = np.argsort(np.abs(ks - k0), kind="stable")[:2 * p.vel_frames]
+    k = ks[order] - k0
     if k.max() - k.min() < p.vel_min_span:
         return None
-    mid = np.array([0.5 * (dets[j][1].head_px + dets[j][1].tail_px) for j in near])
-    w = np.ones(len(near))
+    mid = np.array([0.5 * (dets[ends[j]][1].head_px + dets[ends[j]][1].tail_px) for j in order])
+    w = np.ones(len(order))
     return np.array([line_fit(k, mid[:, 0], w)[1], line_fit(k, mid[:, 1], w)[1]])
 
 
@@ -166,3 +166,42 @@ def orient_by_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
                 if d.reason == "orientation_unsure" and d.cg_from == "ends":
                     d.ok, d.reason = True, ""
     return swapped
+
+
+def confirm_stern(dets: list, length_px: float) -> int:
+    """Withhold ``ok`` from a whole body whose tail is not confirmed.
+
+    Without the stern face the tail rests on the narrowing stern profile
+    alone, which bubbles along the stern cone, a highlight near the outline
+    or the refit at the known length drag along the axis. On the tuning
+    clips of the corpus (the shipped run and seeds 1, 2, 3, 6, 11, 18, 24,
+    27, 29, every frame) 128 of the 401 ok rows without a face had an end
+    more than 3 px off, against 6 of 418 with one (seeds 1-27). Of those
+    without a face, the rows whose fitted widths were 1 % or more narrower
+    than the known profile (the edges found inside the outline: a
+    highlight along it, an ogive drawn blunter) held 89 of the 128 wrong
+    ones and 43 of the 273 right ones; such a row (``tail_confirmed`` false,
+    set by the measurement) becomes ``end_hidden`` with its CG from the
+    nose and the known length along the measured axis (``nose_and_length``,
+    the tail placed there). Applied once the orientation is settled (after
+    :func:`orient_by_motion`), so the tracking itself does not change.
+    ``dets`` is changed in place; returns the number of rows changed.
+    """
+    n = 0
+    for _, d in dets:
+        if not d.ok or d.tail_confirmed:
+            continue
+        u = d.head_px - d.tail_px
+        u = u / np.hypot(*u)
+        d.ok, d.reason, d.cg_from = False, "end_hidden", "nose_and_length"
+        d.tail_px = d.head_px - length_px * u
+        d.length_px = float(length_px)
+        n += 1
+    return n
+
+
+def finish_track(dets: list, length_px: float, p: UnderwaterParams = PARAMS) -> None:
+    """The track-level rules of an under-water track, in place: the orientation of
+    its runs by their motion, then the stern check of the ok rows."""
+    orient_by_motion(dets, p)
+    confirm_stern(dets, length_px)

@@ -102,6 +102,8 @@ class UnderwaterParams:
     #                                     in view, an orientation is not refined
     whole: float = 0.999                # visible share: the whole body
     amp_range: tuple = (0.6, 1.6)       # sane amplitude of the width fit
+    eroded_amp: float = 0.01            # without a stern face, widths this much narrower than the
+    #                                     profile (edges inside the outline): the tail unconfirmed
     ok_length_px: float = 3.0           # an ok row's length within this of the known (and length_tol)
     # 7-8. tracking in time
     plausible_L: float = 0.06           # both ends within this share of L of the prediction
@@ -110,8 +112,8 @@ class UnderwaterParams:
     extrapolate_max: float = 6.0        # sampling gaps (of the last one) a prediction reaches
     lost_after: int = 3                 # sampled frames without a measurement: track dropped
     motion_min_px: float = 1.0          # a track moving stern first by more is turned
-    vel_frames: int = 8                 # detections with both ends either side of a frame: its
-    #                                     mid-point velocity for the motion rule
+    vel_frames: int = 8                 # twice this many detections with both ends nearest a
+    #                                     frame in time: its mid-point velocity (motion rule)
     vel_min_points: int = 4             # fewer: the run's own frame-to-frame motion
     vel_min_span: int = 3               # frames the velocity's points must span
     settled_frames: int = 3             # measurements in a row moving nose first by more:
