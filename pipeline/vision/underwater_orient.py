@@ -176,7 +176,8 @@ def confirm_stern(dets: list, length_px: float) -> int:
     or the refit at the known length drag along the axis. On the tuning
     clips of the corpus (the shipped run and seeds 1, 2, 3, 6, 11, 18, 24,
     27, 29, every frame) 128 of the 401 ok rows without a face had an end
-    more than 3 px off, against 6 of 418 with one (seeds 1-27). Of those
+    more than 3 px off, against 6 of 418 with one (seeds 1, 2, 3, 6, 11,
+    15, 18, 27). Of those
     without a face, the rows whose fitted widths were 1 % or more narrower
     than the known profile (the edges found inside the outline: a
     highlight along it, an ogive drawn blunter) held 89 of the 128 wrong
