@@ -32,7 +32,7 @@ from pipeline.config import RunConfig, Vehicle, Water
 from pipeline.errors import ConfigError, InputError
 from pipeline.model import Body, CoefficientTable, EntryState, HydroModel, Shape
 from pipeline.model.named import coefficient, with_coefficients
-from pipeline.tables import read_csv
+from pipeline.tables import read_csv, read_numeric_csv
 
 ALPHA_MATCH_DEG = 0.1      # issue 2: alpha_deg given beside theta and the velocity must agree
 ENTRY_KEYS = ("vx_ms", "vy_ms", "omega_degs", "theta_deg")
@@ -47,14 +47,11 @@ _BODIES: dict = {}
 def read_shape_csv(path: Path) -> Shape:
     """A body contour CSV (columns ``x_m, r_m``: station from the tail and radius,
     in metres) -> :class:`pipeline.model.Shape`. The first two columns are used."""
-    df = read_csv(path, "shape table")
-    if df.shape[1] < 2:
+    header, rows = read_numeric_csv(path, "shape table")
+    if len(header) < 2 or any(len(row) < 2 for row in rows):
         raise InputError(f"{path}: shape table needs two columns x_m, r_m")
-    try:
-        x = df.iloc[:, 0].to_numpy(float)
-        r = df.iloc[:, 1].to_numpy(float)
-    except ValueError:
-        raise InputError(f"{path}: shape table holds non-numeric values") from None
+    x = [row[0] for row in rows]
+    r = [row[1] for row in rows]
     try:
         return Shape.from_table(np.asarray(x), np.asarray(r), name=Path(path).stem)
     except ValueError as exc:

@@ -26,3 +26,34 @@ def read_csv(path: Path, what: str, columns: tuple[str, ...] = ()):
     if df.empty:
         raise InputError(f"{path}: {what} has no rows")
     return df
+
+
+def read_numeric_csv(path: Path, what: str) -> tuple[list[str], list[list[float]]]:
+    """A small all-numeric CSV table (a header line, then numbers) without pandas.
+
+    Returns the header and the rows as floats (blank lines skipped);
+    InputError when the file is missing, unreadable, without rows, or holds
+    a value that is not a number. For tables read on a command's critical
+    path (a body's shape table before a video is decoded: importing pandas
+    costs about half a second).
+    """
+    import csv
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: {what} not found")
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            lines = [row for row in csv.reader(fh) if any(c.strip() for c in row)]
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise InputError(f"{path}: {what} cannot be read as CSV ({type(exc).__name__})") from None
+    if not lines:
+        raise InputError(f"{path}: {what} cannot be read as CSV (empty file)")
+    header, body = [c.strip() for c in lines[0]], lines[1:]
+    if not body:
+        raise InputError(f"{path}: {what} has no rows")
+    try:
+        rows = [[float(c) for c in row] for row in body]
+    except ValueError:
+        raise InputError(f"{path}: {what} holds non-numeric values") from None
+    return header, rows

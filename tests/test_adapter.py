@@ -45,6 +45,37 @@ def test_shape_table_must_end_at_the_vehicle_length(tmp_path):
         adapter.make_body(v, Water(), "run.toml")
 
 
+@pytest.mark.parametrize("text, msg", [
+    (None, "shape table not found"),
+    ("", r"shape table cannot be read as CSV \(empty file\)"),
+    ("x_m,r_m\n", "shape table has no rows"),
+    ("x_m,r_m\n0,0.05\n1.0,abc\n", "shape table holds non-numeric values"),
+    ("x_m\n0\n1\n", "shape table needs two columns x_m, r_m"),
+    ("x_m,r_m\n0,0.05\n1.0\n", "shape table needs two columns x_m, r_m"),
+])
+def test_shape_table_errors_name_the_file(tmp_path, text, msg):
+    path = tmp_path / "shape.csv"
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(InputError, match=r"^" + str(path).replace(".", r"\.") + ": " + msg):
+        adapter.read_shape_csv(path)
+
+
+def test_a_shape_table_is_read_without_pandas(tmp_path):
+    # the tracker reads the body's shape before it decodes the video; pandas
+    # is imported meanwhile in a thread, not before (half a second)
+    import subprocess
+    import sys
+
+    path = tmp_path / "shape.csv"
+    path.write_text("x_m,r_m\n0,0.05\n\n1.0,0.1\n2.0,0.0\n")
+    code = ("import sys; from pipeline.adapter import read_shape_csv; "
+            f"s = read_shape_csv({str(path)!r}); "
+            "print('pandas' in sys.modules, s.length_m)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "2.0"]
+
+
 def test_validate_applies_the_same_checks_as_simulate(tmp_path, capsys):
     """A published state whose alpha_deg contradicts theta and the velocity: both commands
     refuse it with the same one-line reason (before, only simulate checked)."""
