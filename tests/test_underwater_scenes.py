@@ -68,8 +68,8 @@ def test_no_wrong_ok(name, tmp_path_factory):
     eh, et, _ = _errors(df, truth)
     ok = df["ok"].to_numpy() == 1
     # enough ok rows for the check to mean something: 14 in the pitch scene
-    # (15 before the stern rule made one row without a stern face and with
-    # eroded widths end_hidden; that row was 1.4 px off)
+    # (15 before the tail check made one row without a stern face, its
+    # widths narrower than the rows with one, end_hidden: 1.4 px off)
     assert ok.sum() >= 14
     assert np.all(eh[ok] < 3.0) and np.all(et[ok] < 3.0)
 

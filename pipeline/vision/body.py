@@ -86,8 +86,8 @@ class Detection:
     cg_from: str = ""   # "ends", "nose_and_length", "tail_and_length" or "" (no CG)
     alt: "Detection | None" = field(default=None, repr=False)  # the other orientation
     support: float = float("nan")  # share of the body's edge columns on the fitted silhouette
-    tail_confirmed: bool = False   # under water: the tail on the measured stern face, or the
-    #                                edge widths not narrower than the known profile
+    stern_face: bool = False       # under water: the tail placed on the measured stern face
+    width_amp: float = float("nan")  # under water: fitted edge widths / the known profile's
 
 
 @dataclass

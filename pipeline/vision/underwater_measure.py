@@ -198,7 +198,8 @@ class FrameMeasurer:
         head_in = seen(o.s, o.colv_end, o.s_t + o.scale * L, -1.0, p)
         det.fit_rms = float(fit.rms / (2.0 * ctx.body.r_max_px))
         det.length_px = float(o.scale * L)
-        det.tail_confirmed = bool(np.isfinite(fit.face_off) or fit.amp >= 1.0 - p.eroded_amp)
+        det.stern_face = bool(np.isfinite(fit.face_off))
+        det.width_amp = float(fit.amp)
         det.support = fit.support
         tail_seen = tail_in and fit.sup_tail >= p.min_end_support
         head_seen = head_in and fit.sup_head >= p.min_end_support

@@ -168,29 +168,32 @@ def orient_by_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
     return swapped
 
 
-def confirm_stern(dets: list, length_px: float) -> int:
-    """Withhold ``ok`` from a whole body whose tail is not confirmed.
+def confirm_stern(dets: list, length_px: float, p: UnderwaterParams = PARAMS) -> int:
+    """Withhold ``ok`` from a whole body whose tail the track does not confirm.
 
     Without the stern face the tail rests on the narrowing stern profile
-    alone, which bubbles along the stern cone, a highlight near the outline
-    or the refit at the known length drag along the axis. On the tuning
-    clips of the corpus (the shipped run and seeds 1, 2, 3, 6, 11, 18, 24,
-    27, 29, every frame) 128 of the 401 ok rows without a face had an end
-    more than 3 px off, against 6 of 418 with one (seeds 1, 2, 3, 6, 11,
-    15, 18, 27). Of those
-    without a face, the rows whose fitted widths were 1 % or more narrower
-    than the known profile (the edges found inside the outline: a
-    highlight along it, an ogive drawn blunter) held 89 of the 128 wrong
-    ones and 43 of the 273 right ones; such a row (``tail_confirmed`` false,
-    set by the measurement) becomes ``end_hidden`` with its CG from the
-    nose and the known length along the measured axis (``nose_and_length``,
-    the tail placed there). Applied once the orientation is settled (after
-    :func:`orient_by_motion`), so the tracking itself does not change.
-    ``dets`` is changed in place; returns the number of rows changed.
+    alone, which bubbles along the stern cone, a highlight along the outline
+    (its inner edge taken for the silhouette's) or the refit at the known
+    length drag along the axis. Where the track has ``amp_ref_rows`` ok rows
+    or more whose tail is on the face, the median of their width amplitudes
+    (fitted edge widths over the known profile) is what this footage's
+    blur, scale and shading give a correctly placed silhouette; an ok row
+    without a face whose widths come out ``eroded_amp`` or more narrower
+    has its edges inside the outline, and its tail is not trusted. Such a
+    row becomes ``end_hidden`` with its CG from the nose and the known
+    length along the measured axis (``nose_and_length``, the tail placed
+    there). Measured on tuning clips (docs/tracking.md, method step 9).
+    Applied once the orientation is settled (after :func:`orient_by_motion`),
+    so the tracking itself does not change. ``dets`` is changed in place;
+    returns the number of rows changed.
     """
+    ref = [d.width_amp for _, d in dets if d.ok and d.stern_face]
+    if len(ref) < p.amp_ref_rows:
+        return 0
+    floor = float(np.median(ref)) - p.eroded_amp
     n = 0
     for _, d in dets:
-        if not d.ok or d.tail_confirmed:
+        if not d.ok or d.stern_face or not d.width_amp < floor:
             continue
         u = d.head_px - d.tail_px
         u = u / np.hypot(*u)
@@ -205,4 +208,4 @@ def finish_track(dets: list, length_px: float, p: UnderwaterParams = PARAMS) -> 
     """The track-level rules of an under-water track, in place: the orientation of
     its runs by their motion, then the stern check of the ok rows."""
     orient_by_motion(dets, p)
-    confirm_stern(dets, length_px)
+    confirm_stern(dets, length_px, p)

@@ -103,7 +103,9 @@ class UnderwaterParams:
     whole: float = 0.999                # visible share: the whole body
     amp_range: tuple = (0.6, 1.6)       # sane amplitude of the width fit
     eroded_amp: float = 0.01            # without a stern face, widths this much narrower than the
-    #                                     profile (edges inside the outline): the tail unconfirmed
+    #                                     track's rows with one (edges inside the outline):
+    #                                     the tail unconfirmed
+    amp_ref_rows: int = 5               # ok rows with a stern face needed for that reference
     ok_length_px: float = 3.0           # an ok row's length within this of the known (and length_tol)
     # 7-8. tracking in time
     plausible_L: float = 0.06           # both ends within this share of L of the prediction
