@@ -244,17 +244,21 @@ def flag_track(dets: list[tuple[int, Detection]]) -> int:
     return n
 
 
-def detect_frames(frames, background, ctx, medium, sink=None, progress=None):
+def detect_frames(frames, background, ctx, medium, sink=None, progress=None, orient=True):
     """Detections ``[(k, Detection)]`` of a sequence, by one tracker, in order.
 
     ``sink`` (``add(k, image, detection)``) receives every frame's detection
-    (under water once the orientation of the run is settled).
+    (under water once the orientation of the run is settled). Under water
+    the track-level rules (:func:`pipeline.vision.underwater.finish_track`:
+    orientation by the motion, the stern check) are applied unless
+    ``orient`` is false (a piece of a longer track; its caller applies them
+    to the whole).
     """
     fore = Foreground(background, ctx.usable_rows, reduction_factor(ctx.body))
     tracker = OnshoreTracker(ctx)
     uw = None
     if medium == "water":  # the under-water method: loaded for the cameras that need it
-        from pipeline.vision.underwater import UnderwaterTracker, orient_by_motion
+        from pipeline.vision.underwater import UnderwaterTracker, finish_track
 
         uw = UnderwaterTracker(ctx)
     dets: list[tuple[int, Detection]] = []
@@ -272,7 +276,8 @@ def detect_frames(frames, background, ctx, medium, sink=None, progress=None):
         if progress is not None:
             progress.update()
     if uw is not None:
-        orient_by_motion(dets)
+        if orient:
+            finish_track(dets, ctx.body.length_px)
         if sink is not None:
             for (k, img), (_, det) in zip(held, dets):
                 sink.add(k, img, det)

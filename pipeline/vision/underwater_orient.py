@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.vision.body import Detection
+from pipeline.vision.fitting import line_fit
 from pipeline.vision.underwater_params import PARAMS, UnderwaterParams
 
 
@@ -58,8 +59,54 @@ def _motion(dets: list, i: int, j: int, axis_of: int):
     return float((_seen_point(dj) - _seen_point(di)) @ u)
 
 
-def _run_vote(dets: list, run: list, measured: list) -> float:
-    """Summed motion along the axis over a run (``measured``: indices measured at the start)."""
+def _mid_velocity(dets: list, i: int, ends: list, p: UnderwaterParams = PARAMS):
+    """Velocity [px per frame] of the mid-point about detection ``i``, or None.
+
+    From the ``2 vel_frames`` detections with both ends measured (``ends``,
+    indices) nearest to it in time, across runs: their mid-points do not
+    depend on the orientation, so frames measured either way round all
+    count; the nearest in time, so that a lone detection long before or
+    after (a reflection before the entry, say) does not lever the line. A
+    robust line per coordinate against the frame number; None with fewer
+    than ``vel_min_points`` of them or a span under ``vel_min_span`` frames.
+    """
+    k0 = dets[i][0]
+    ks = np.array([dets[j][0] for j in ends], float)
+    if len(ks) < p.vel_min_points:
+        return None
+    order = np.argsort(np.abs(ks - k0), kind="stable")[:2 * p.vel_frames]
+    k = ks[order] - k0
+    if k.max() - k.min() < p.vel_min_span:
+        return None
+    mid = np.array([0.5 * (dets[ends[j]][1].head_px + dets[ends[j]][1].tail_px) for j in order])
+    w = np.ones(len(order))
+    return np.array([line_fit(k, mid[:, 0], w)[1], line_fit(k, mid[:, 1], w)[1]])
+
+
+def _run_vote(dets: list, run: list, measured: list, p: UnderwaterParams = PARAMS) -> float:
+    """Motion along the axis over a run [px] (``measured``: indices measured at the start).
+
+    Where frames with both ends measured lie about the run, the mid-point's
+    velocity over them (:func:`_mid_velocity`, across runs) times the
+    frames of the run, projected on each frame's axis: a body moving a
+    pixel a frame or less, measured to a pixel, splits into short runs
+    whose own motion is noise. Else the motion of a common point from frame
+    to frame within the run.
+    """
+    ends = [i for i in measured if dets[i][1].cg_from == "ends"]
+    vote, used = 0.0, 0
+    for n_, i in enumerate(run):
+        v = _mid_velocity(dets, i, ends, p)
+        if v is None:
+            continue
+        d = dets[i][1]
+        u = d.head_px - d.tail_px
+        gap = (dets[run[n_ + 1]][0] - dets[i][0]) if n_ + 1 < len(run) else (
+            dets[i][0] - dets[run[n_ - 1]][0] if n_ > 0 else 1)
+        vote += float(v @ u) / float(np.hypot(*u)) * gap
+        used += 1
+    if used:
+        return vote
     vote, pairs = 0.0, 0
     for i, j in zip(run[:-1], run[1:]):
         m = _motion(dets, i, j, i)
@@ -71,7 +118,6 @@ def _run_vote(dets: list, run: list, measured: list) -> float:
     # unmeasured ones, say): the motion of each of its frames with both ends
     # measured from the nearest such frames before and after it (their
     # mid-points do not depend on the orientation)
-    ends = [i for i in measured if dets[i][1].cg_from == "ends"]
     before = [j for j in ends if j < run[0]]
     after = [j for j in ends if j > run[-1]]
     for i in run:
@@ -102,7 +148,7 @@ def orient_by_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
     measured = [i for i, (_, d) in enumerate(dets) if d.head_px is not None]
     swapped = 0
     for run in _runs(dets):
-        vote = _run_vote(dets, run, measured)
+        vote = _run_vote(dets, run, measured, p)
         if vote < 0:
             for i in run:
                 k, d = dets[i]
@@ -120,3 +166,46 @@ def orient_by_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
                 if d.reason == "orientation_unsure" and d.cg_from == "ends":
                     d.ok, d.reason = True, ""
     return swapped
+
+
+def confirm_stern(dets: list, length_px: float, p: UnderwaterParams = PARAMS) -> int:
+    """Withhold ``ok`` from a whole body whose tail the track does not confirm.
+
+    Without the stern face the tail rests on the narrowing stern profile
+    alone, which bubbles along the stern cone, a highlight along the outline
+    (its inner edge taken for the silhouette's) or the refit at the known
+    length drag along the axis. Where the track has ``amp_ref_rows`` ok rows
+    or more whose tail is on the face, the median of their width amplitudes
+    (fitted edge widths over the known profile) is what this footage's
+    blur, scale and shading give a correctly placed silhouette; an ok row
+    without a face whose widths come out ``eroded_amp`` or more narrower
+    has its edges inside the outline, and its tail is not trusted. Such a
+    row becomes ``end_hidden`` with its CG from the nose and the known
+    length along the measured axis (``nose_and_length``, the tail placed
+    there). Measured on tuning clips (docs/tracking.md, method step 9).
+    Applied once the orientation is settled (after :func:`orient_by_motion`),
+    so the tracking itself does not change. ``dets`` is changed in place;
+    returns the number of rows changed.
+    """
+    ref = [d.width_amp for _, d in dets if d.ok and d.stern_face]
+    if len(ref) < p.amp_ref_rows:
+        return 0
+    floor = float(np.median(ref)) - p.eroded_amp
+    n = 0
+    for _, d in dets:
+        if not d.ok or d.stern_face or not d.width_amp < floor:
+            continue
+        u = d.head_px - d.tail_px
+        u = u / np.hypot(*u)
+        d.ok, d.reason, d.cg_from = False, "end_hidden", "nose_and_length"
+        d.tail_px = d.head_px - length_px * u
+        d.length_px = float(length_px)
+        n += 1
+    return n
+
+
+def finish_track(dets: list, length_px: float, p: UnderwaterParams = PARAMS) -> None:
+    """The track-level rules of an under-water track, in place: the orientation of
+    its runs by their motion, then the stern check of the ok rows."""
+    orient_by_motion(dets, p)
+    confirm_stern(dets, length_px, p)
