@@ -241,6 +241,56 @@ def test_orientation_of_a_run_follows_the_motion():
     assert orient_by_motion(dets) == 0   # already right: nothing changes
 
 
+def test_a_slow_body_measured_either_way_round_in_short_runs_is_turned_nose_first():
+    # oracle: a body moving along +u by 0.7 px a frame, its measured ends
+    # 1 px off at random, measured the wrong way round in runs of 1-3 frames
+    # between runs the right way round (tuning clip 11 of the corpus): each
+    # run's own motion is noise, the mid-point's velocity over the nearby
+    # frames is not; every frame ends nose toward +u
+    from pipeline.vision.body import Detection
+    from pipeline.vision.underwater import orient_by_motion
+
+    rng = np.random.default_rng(3)
+    wrong_way = {0, 1, 2, 5, 9, 10, 14, 18, 19, 20, 25}
+    dets = []
+    for k in range(30):
+        tail = np.array([100.0 + 0.7 * k, 50.0]) + rng.normal(0.0, 1.0, 2)
+        head = np.array([300.0 + 0.7 * k, 50.0]) + rng.normal(0.0, 1.0, 2)
+        right = Detection(head_px=head, tail_px=tail, ok=True, reason="", cg_from="ends")
+        wrong = Detection(head_px=tail.copy(), tail_px=head.copy(), ok=True, reason="",
+                          cg_from="ends", alt=right)
+        right.alt = None
+        dets.append((k, wrong if k in wrong_way else right))
+    orient_by_motion(dets)
+    assert all(d.head_px[0] > d.tail_px[0] for _, d in dets)
+
+
+def test_an_ok_row_without_a_stern_face_and_narrow_widths_is_end_hidden():
+    # oracle: the rule of docs/tracking.md (under water, step 9) on hand-made
+    # detections: five ok rows on the stern face with widths 1.00 of the
+    # profile; a row without a face at 0.985 (edges inside the outline) is
+    # end_hidden, CG from the nose, the tail at the known length (250 px)
+    # along its axis; one at 0.995 stays ok; without five face rows nothing
+    # changes (no reference: the widths depend on the footage)
+    from pipeline.vision.body import Detection
+    from pipeline.vision.underwater_orient import confirm_stern
+
+    def row(amp, face, length=248.0):
+        return Detection(head_px=np.array([300.0, 40.0]), tail_px=np.array([300.0 - length, 40.0]),
+                         ok=True, reason="", cg_from="ends", stern_face=face, width_amp=amp,
+                         length_px=length)
+
+    dets = [(k, row(1.0, True, 250.0)) for k in range(5)] + [(5, row(0.985, False)),
+                                                              (6, row(0.995, False))]
+    assert confirm_stern(dets, 250.0) == 1
+    d = dets[5][1]
+    assert (d.ok, d.reason, d.cg_from, d.length_px) == (False, "end_hidden", "nose_and_length", 250.0)
+    np.testing.assert_allclose(d.tail_px, [50.0, 40.0])
+    assert dets[6][1].ok and all(d.ok for _, d in dets[:5])
+    few = [(k, row(1.0, True, 250.0)) for k in range(4)] + [(4, row(0.9, False))]
+    assert confirm_stern(few, 250.0) == 0 and few[4][1].ok
+
+
 def test_tracking_does_not_depend_on_opencvs_thread_count():
     # oracle: the same frames (the under-water window, every 5th, as the run
     # samples it) tracked with OpenCV set to 1 and to 4 worker

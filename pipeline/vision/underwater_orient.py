@@ -59,27 +59,26 @@ def _motion(dets: list, i: int, j: int, axis_of: int):
     return float((_seen_point(dj) - _seen_point(di)) @ u)
 
 
-def _mid_velocity(dets: list, i: int, ends: list, p: UnderwaterParams = PARAMS):
-    """Velocity [px per frame] of the mid-point about detection ``i``, or None.
+def _mid_velocity(k0: int, ks: np.ndarray, mids: np.ndarray, p: UnderwaterParams = PARAMS):
+    """Velocity [px per frame] of the mid-point about frame ``k0``, or None.
 
-    From the ``2 vel_frames`` detections with both ends measured (``ends``,
-    indices) nearest to it in time, across runs: their mid-points do not
-    depend on the orientation, so frames measured either way round all
-    count; the nearest in time, so that a lone detection long before or
-    after (a reflection before the entry, say) does not lever the line. A
-    robust line per coordinate against the frame number; None with fewer
-    than ``vel_min_points`` of them or a span under ``vel_min_span`` frames.
+    ``ks`` (n,), ``mids`` (n, 2): the frames and mid-points of the
+    detections with both ends measured, across runs: their mid-points do
+    not depend on the orientation, so frames measured either way round all
+    count. The ``2 vel_frames`` of them nearest in time, so that a lone
+    detection long before or after (a reflection before the entry, say)
+    does not lever the line. A robust line per coordinate against the frame
+    number; None with fewer than ``vel_min_points`` of them or a span under
+    ``vel_min_span`` frames.
     """
-    k0 = dets[i][0]
-    ks = np.array([dets[j][0] for j in ends], float)
-    if len(ks) < p.vel_min_points:
+    if ks.size < p.vel_min_points:
         return None
     order = np.argsort(np.abs(ks - k0), kind="stable")[:2 * p.vel_frames]
     k = ks[order] - k0
     if k.max() - k.min() < p.vel_min_span:
         return None
-    mid = np.array([0.5 * (dets[ends[j]][1].head_px + dets[ends[j]][1].tail_px) for j in order])
-    w = np.ones(len(order))
+    mid = mids[order]
+    w = np.ones(order.size)
     return np.array([line_fit(k, mid[:, 0], w)[1], line_fit(k, mid[:, 1], w)[1]])
 
 
@@ -94,9 +93,11 @@ def _run_vote(dets: list, run: list, measured: list, p: UnderwaterParams = PARAM
     to frame within the run.
     """
     ends = [i for i in measured if dets[i][1].cg_from == "ends"]
+    ks = np.array([dets[j][0] for j in ends], float)
+    mids = np.array([0.5 * (dets[j][1].head_px + dets[j][1].tail_px) for j in ends]).reshape(-1, 2)
     vote, used = 0.0, 0
     for n_, i in enumerate(run):
-        v = _mid_velocity(dets, i, ends, p)
+        v = _mid_velocity(dets[i][0], ks, mids, p)
         if v is None:
             continue
         d = dets[i][1]
