@@ -141,3 +141,39 @@ def test_leave_one_out_moves_along_a_bound():
         oracle = lsq_linear(a, y, bounds=(lo, hi), tol=1e-12).x
         assert loo["x"][i] == pytest.approx(oracle, abs=E.STEP_TOL)
         assert abs(loo["x"][i][0] - f.x[0]) > 1e-3        # it did move
+
+
+def test_the_curvature_check_keeps_a_quadratic_cost_and_drops_a_flatter_one():
+    # oracle: for a linear model the cost two standard errors away rises by
+    # exactly what the Jacobian predicts (ratio 1: kept); for residuals that
+    # saturate (tanh of a steep argument: the optimum sits where the cost
+    # turns flat) it rises by far less, and the interval from the Jacobian
+    # is refused
+    runs = _linear_runs()
+    ev = _evaluator(runs, _linear)
+    f = E.fit(ev, len(runs), [1.0, 1.0], [0.0, 0.0], [5.0, 5.0])
+    u = E.curvature_check(ev, len(runs), f.x, f.jac, f.r,
+                          E.uncertainty(f.jac, f.r, f.x, ["a", "b"]), ["a", "b"],
+                          [0.0, 0.0], [5.0, 5.0])
+    assert all(u["identifiable"])
+
+    # residuals A tanh(B (x - 1)) plus noise as large as the signal: at the
+    # optimum the slope is AB, but two standard errors away the tanh has
+    # saturated and the cost has all but stopped rising
+    rng = np.random.default_rng(5)
+    noise = rng.normal(0.0, 3.0, 30)
+    flat = [(noise, noise)]
+
+    def model(n, _, xs):
+        g = np.tanh(20.0 * (xs[:, 0:1] - 1.0))
+        r = g * np.ones((1, n.size)) + n[None, :]
+        j = (20.0 * (1.0 - g ** 2) * np.ones((1, n.size)))[:, :, None]
+        return r, j
+
+    evf = _evaluator(flat, model)
+    ff = E.fit(evf, 1, [1.0], [0.0], [3.0])
+    uf = E.uncertainty(ff.jac, ff.r, ff.x, ["k"])
+    assert uf["identifiable"] == [True]       # the local test alone calls it known
+    uf = E.curvature_check(evf, 1, ff.x, ff.jac, ff.r, uf, ["k"], [0.0], [3.0])
+    assert uf["identifiable"] == [False]
+    assert uf["reason"][0].startswith("flat: the cost rises ")

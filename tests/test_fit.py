@@ -116,11 +116,6 @@ def test_the_errors_before_the_fit_are_the_comparisons_of_validate(physics_runs,
         assert row["before"]["cg_rms_mm"] == pytest.approx(r["cg_rms_mm"], rel=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "not met: the identifiability rests on the Jacobian at the optimum; after the under-water "
-    "tracker changes moved this small run's rows by up to 0.09 deg, the optimum left the "
-    "pile-up's upper bound and the pair came out identifiable at pileup 1.91 +- 0.015 "
-    "(truth 1.4), added_mass_scale 0.85 +- 0.02 (truth 0.9); docs/campaign.md, Calibration"))
 def test_a_degenerate_pair_on_one_run_gets_no_number(tmp_path, capsys):
     # one short low-resolution run: the pile-up and the added-mass scale both set how fast the
     # added mass builds up at entry, and one run cannot tell them apart

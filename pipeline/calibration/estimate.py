@@ -18,6 +18,9 @@ parameters x are dimensionless (multipliers of the coefficients' defaults).
   from the singular values of J: a direction along which x is known to worse
   than ``UNIDENTIFIED_STD`` (a flat or degenerate direction) leaves each
   coefficient that takes part in it without a number;
+- :func:`curvature_check`: the same for a direction along which the cost,
+  two standard errors out, rises far less than the Jacobian predicts (a
+  nonlinear or biased cost, where the local interval does not hold);
 - :func:`bootstrap`: the fit repeated on runs drawn with replacement;
 - :func:`leave_one_out`: the fit without each run in turn, and that run's
   error predicted by it.
@@ -37,6 +40,8 @@ import numpy as np
 
 UNIDENTIFIED_STD = 0.1    # std of the multiplier along a direction above which it is not known
 TAKES_PART = 0.2          # |component| of a coefficient in such a direction that makes it unknown
+PROBE_STEPS = 2.0         # the curvature check steps this many standard errors either way
+MIN_RISE = 0.25           # and wants at least this share of the rise the curvature predicts
 LOCKSTEP_ITERATIONS = 8
 STEP_TOL = 1e-5           # a refit whose next step moves no multiplier more than this has converged
 
@@ -148,6 +153,56 @@ def uncertainty(jac: np.ndarray, r: np.ndarray, x: np.ndarray, names, lower=None
     return {"chi2": chi2, "dof": dof, "s2": s2, "cov": cov, "std": std, "ci95": ci,
             "corr": corr, "singular_values": sv, "condition": cond,
             "identifiable": identifiable, "reason": reason}
+
+
+def curvature_check(evaluate, n_runs: int, x, jac, r, u: dict, names, lower, upper) -> dict:
+    """Where the cost is flatter than the Jacobian says: ``u`` (of :func:`uncertainty`)
+    with the coefficients of such directions made not identifiable, in place.
+
+    Along each singular direction still counted as known, the residuals are
+    evaluated ``PROBE_STEPS`` of its standard errors either side of the
+    optimum (within the bounds). A quadratic cost rises there by what
+    ``|J step|^2`` predicts; where either side rises by less than
+    ``MIN_RISE`` of it, the local interval is too narrow (a nonlinear or
+    biased cost: one short run's pile-up and added mass came out "known" to
+    1 % and 30 standard errors from their truth), and every coefficient
+    taking part in the direction gets no number. Returns ``u``.
+    """
+    _, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    s2 = u["s2"] if math.isfinite(u["s2"]) else 1.0
+    chi0 = float(r @ r)
+    probes, dirs = [], []
+    for j in range(sv.size):
+        if sv[j] <= 0:
+            continue
+        if math.sqrt(s2) / sv[j] > UNIDENTIFIED_STD:
+            continue   # weak already: no number either way
+        step = PROBE_STEPS * math.sqrt(s2) / sv[j] * vt[j]
+        for sign in (1.0, -1.0):
+            probes.append(np.clip(x + sign * step, lower, upper))
+            dirs.append(j)
+    if not probes:
+        return u
+    pts = np.stack(probes)
+    evals = evaluate([pts] * n_runs, False)
+    chi = np.sum([np.sum(e[0] ** 2, axis=1) for e in evals], axis=0)
+    pred = np.sum((jac @ (pts - x).T) ** 2, axis=0)
+    rise = np.where(pred > 0, (chi - chi0) / np.where(pred > 0, pred, 1.0), 1.0)
+    for j in sorted(set(dirs)):
+        worst = float(min(rise[i] for i, d in enumerate(dirs) if d == j))
+        if worst >= MIN_RISE:
+            continue
+        part = [k for k in range(len(names)) if abs(vt[j, k]) > TAKES_PART]
+        for k in part:
+            if not u["identifiable"][k]:
+                continue
+            u["identifiable"][k] = False
+            others = [names[q] for q in part if q != k]
+            u["reason"][k] = ((f"degenerate with {', '.join(others)}: " if others else "flat: ")
+                              + f"the cost rises {worst:.2f} of what its curvature predicts "
+                              f"{PROBE_STEPS:g} standard errors away (the interval from the "
+                              "Jacobian does not hold)")
+    return u
 
 
 def _fmt(v: float) -> str:
