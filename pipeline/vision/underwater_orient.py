@@ -179,8 +179,9 @@ def confirm_stern(dets: list, length_px: float, p: UnderwaterParams = PARAMS) ->
     or more whose tail is on the face, the median of their width amplitudes
     (fitted edge widths over the known profile) is what this footage's
     blur, scale and shading give a correctly placed silhouette; an ok row
-    without a face whose widths come out ``eroded_amp`` or more narrower
-    has its edges inside the outline, and its tail is not trusted. Such a
+    without a face whose widths come out narrower by ``eroded_amp`` and by
+    ``amp_spread`` times the robust spread (1.4826 MAD) of those rows has
+    its edges inside the outline, and its tail is not trusted. Such a
     row becomes ``end_hidden`` with its CG from the nose and the known
     length along the measured axis (``nose_and_length``, the tail placed
     there). Measured on tuning clips (docs/tracking.md, method step 9).
@@ -188,10 +189,12 @@ def confirm_stern(dets: list, length_px: float, p: UnderwaterParams = PARAMS) ->
     so the tracking itself does not change. ``dets`` is changed in place;
     returns the number of rows changed.
     """
-    ref = [d.width_amp for _, d in dets if d.ok and d.stern_face]
-    if len(ref) < p.amp_ref_rows:
+    ref = np.array([d.width_amp for _, d in dets if d.ok and d.stern_face])
+    if ref.size < p.amp_ref_rows:
         return 0
-    floor = float(np.median(ref)) - p.eroded_amp
+    mid = float(np.median(ref))
+    spread = 1.4826 * float(np.median(np.abs(ref - mid)))
+    floor = mid - max(p.eroded_amp, p.amp_spread * spread)
     n = 0
     for _, d in dets:
         if not d.ok or d.stern_face or not d.width_amp < floor:

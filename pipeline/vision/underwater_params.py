@@ -106,6 +106,7 @@ class UnderwaterParams:
     #                                     track's rows with one (edges inside the outline):
     #                                     the tail unconfirmed
     amp_ref_rows: int = 5               # ok rows with a stern face needed for that reference
+    amp_spread: float = 2.0             # or this many of their robust spreads, the larger
     ok_length_px: float = 3.0           # an ok row's length within this of the known (and length_tol)
     # 7-8. tracking in time
     plausible_L: float = 0.06           # both ends within this share of L of the prediction
