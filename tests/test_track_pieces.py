@@ -54,11 +54,13 @@ def test_chunk_bounds_depend_on_the_frame_count_only(medium, n_short):
 
 def test_under_water_pieces(tmp_path, monkeypatch):
     # the pitch-over scene with a wake (44 frames) cut in two pieces: the same
-    # rows forked or one after the other; the first piece's rows those of one
-    # piece; the second piece, which starts with its own search and warm-up,
-    # keeps as many ok rows as one piece does there, as accurate (its RMS
-    # within 0.2 px of one piece's: the scene's ok rows are 1-2 px RMS
-    # off either way)
+    # rows forked or one after the other; the first piece measured as one
+    # piece measures it (without the tail check, whose reference is the
+    # whole track's face rows, and so depends on the second half too); the
+    # second piece, which starts with its own search and warm-up, keeps as
+    # many ok rows as one piece does there, as accurate (its RMS within
+    # 0.2 px of one piece's: the scene's ok rows are 1-2 px RMS off either way)
+    from pipeline.vision import underwater_orient
     import cv2
     from pipeline.adapter import vision_camera
     from pipeline.config import load_run
@@ -83,7 +85,13 @@ def test_under_water_pieces(tmp_path, monkeypatch):
     assert forked.equals(serial)
     assert forked["frame"].tolist() == list(range(len(frames)))
     first = pieces[0][2]
-    assert forked.iloc[:first].equals(whole.iloc[:first])
+    with monkeypatch.context() as m:
+        m.setattr(underwater_orient, "confirm_stern", lambda dets, length_px, p=None: 0)
+        m.setitem(T.CHUNK_MIN_FRAMES, "water", 10**6)
+        one_raw = track_frames(iter(frames), bg, cam)
+        m.setitem(T.CHUNK_MIN_FRAMES, "water", 10)
+        pieces_raw = track_frames(iter(frames), bg, cam)
+    assert pieces_raw.iloc[:first].equals(one_raw.iloc[:first])
     tt = truth.set_index("frame")
 
     def second_piece(df):
@@ -97,6 +105,7 @@ def test_under_water_pieces(tmp_path, monkeypatch):
     n2, h2, t2 = second_piece(forked)
     assert n1 >= 5 and n2 >= n1
     assert h2 < h1 + 0.2 and t2 < t1 + 0.2
+
 
 def test_pieces_give_the_same_rows_forked_or_one_after_the_other(short_pieces, monkeypatch):
     frames, truth = _moving_body(24)
