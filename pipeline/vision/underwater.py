@@ -147,12 +147,7 @@ class UnderwaterTracker:
             if det.head_px is not None and self._plausible(det, pred):
                 return det
         det = self.measure(frame, (h + t) / 2.0, h - t, head_prior=h, window=True)
-        if det.head_px is not None and not self._plausible(det, pred) \
-                and det.alt is not None and self._plausible(det.alt, pred):
-            det = swap(det)
-        if det.head_px is not None and self._plausible(det, pred):
-            return det
-        return None
+        return None if det.head_px is None else self._near(det, pred)
 
     def _search(self, k: int, frame, pred) -> Detection | None:
         """The best measurement on the line-pair axis estimates of the whole frame, or None."""
@@ -163,19 +158,15 @@ class UnderwaterTracker:
                                window=False, gate=gate)
             if det.head_px is None:
                 continue
-            if pred is not None and len(self.last) >= 2 and not self._plausible(det, pred):
-                if det.alt is None or not self._plausible(det.alt, pred):
-                    continue
-                det = swap(det)
-            if pred is None and self.lost and not det.ok:
+            if pred is not None and len(self.last) >= 2:
+                det = self._near(det, pred)
+            elif pred is None and self.lost and not det.ok:
                 # afresh after a loss: a body measured in part is kept only
                 # near where the old track would be (one end of a body leaving
                 # the picture is easily taken for the other)
-                old = self._predict_from(self.lost, k)
-                if not self._plausible(det, old):
-                    if det.alt is None or not self._plausible(det.alt, old):
-                        continue
-                    det = swap(det)
+                det = self._near(det, self._predict_from(self.lost, k))
+            if det is None:
+                continue
             key = (det.ok, det.cg_from != "", -det.fit_rms if np.isfinite(det.fit_rms) else -9)
             if best is None or key > best[0]:
                 best = (key, det)
@@ -229,6 +220,15 @@ class UnderwaterTracker:
             else:
                 turned.append((k, t, h, None))
         self.last = turned
+
+    def _near(self, det: Detection, ref) -> Detection | None:
+        """``det`` where both its ends lie near ``ref`` (head, tail), its other
+        orientation where that one's do, else None."""
+        if self._plausible(det, ref):
+            return det
+        if det.alt is not None and self._plausible(det.alt, ref):
+            return swap(det)
+        return None
 
     def _plausible(self, det: Detection, pred) -> bool:
         h, t = pred

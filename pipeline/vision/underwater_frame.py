@@ -110,10 +110,8 @@ class UnderwaterFrame:
         self.med = _LazyImage(shape, span, k // 2, lambda a: cv2.medianBlur(a, k))
         self.smooth = _LazyImage(shape, span, g_reach,
                                  lambda a: cv2.GaussianBlur(a, (0, 0), sigma))
-        self.gray = None
 
     def load(self, gray: np.ndarray) -> "UnderwaterFrame":
-        self.gray = gray
         self.med.reset(gray)
         self.smooth.reset(gray)
         return self
