@@ -37,7 +37,7 @@ def read_numeric_csv(path: Path, what: str) -> tuple[list[str], list[list[float]
     InputError when the file is missing, unreadable, without rows, or holds
     a value that is not a number. For tables read on a command's critical
     path (a body's shape table before a video is decoded: importing pandas
-    costs about half a second).
+    costs about a third of a second).
     """
     import csv
 

@@ -63,7 +63,7 @@ def test_shape_table_errors_name_the_file(tmp_path, text, msg):
 
 def test_a_shape_table_is_read_without_pandas(tmp_path):
     # the tracker reads the body's shape before it decodes the video; pandas
-    # is imported meanwhile in a thread, not before (half a second)
+    # is imported meanwhile in a thread, not before (a third of a second)
     import subprocess
     import sys
 

@@ -85,13 +85,13 @@ def detect_pieces(frames, pieces, background, ctx, medium, progress):
     The first piece is measured here; the others, where the platform forks,
     in worker processes at the same time (they see the frames without a
     copy), else here one after the other. The rows are the same either way.
-    Under water the detections are not yet oriented by the motion (the
-    caller does that on the whole track).
+    Under water the track-level rules are not yet applied (the caller
+    applies them to the whole track).
     """
     def run(piece, prog):
         warm, start, end = piece
         dets = detect_frames(frames[warm:end], background, ctx, medium,
-                             progress=_Skip(prog, start - warm), orient=False)
+                             progress=_Skip(prog, start - warm), finish=False)
         return dets[start - warm:]
 
     mpc = _fork_context()

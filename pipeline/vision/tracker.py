@@ -244,14 +244,14 @@ def flag_track(dets: list[tuple[int, Detection]]) -> int:
     return n
 
 
-def detect_frames(frames, background, ctx, medium, sink=None, progress=None, orient=True):
+def detect_frames(frames, background, ctx, medium, sink=None, progress=None, finish=True):
     """Detections ``[(k, Detection)]`` of a sequence, by one tracker, in order.
 
     ``sink`` (``add(k, image, detection)``) receives every frame's detection
     (under water once the orientation of the run is settled). Under water
     the track-level rules (:func:`pipeline.vision.underwater.finish_track`:
-    orientation by the motion, the stern check) are applied unless
-    ``orient`` is false (a piece of a longer track; its caller applies them
+    orientation by the motion, the tail check) are applied unless
+    ``finish`` is false (a piece of a longer track; its caller applies them
     to the whole).
     """
     fore = Foreground(background, ctx.usable_rows, reduction_factor(ctx.body))
@@ -276,7 +276,7 @@ def detect_frames(frames, background, ctx, medium, sink=None, progress=None, ori
         if progress is not None:
             progress.update()
     if uw is not None:
-        if orient:
+        if finish:
             finish_track(dets, ctx.body.length_px)
         if sink is not None:
             for (k, img), (_, det) in zip(held, dets):

@@ -210,6 +210,6 @@ def confirm_stern(dets: list, length_px: float, p: UnderwaterParams = PARAMS) ->
 
 def finish_track(dets: list, length_px: float, p: UnderwaterParams = PARAMS) -> None:
     """The track-level rules of an under-water track, in place: the orientation of
-    its runs by their motion, then the stern check of the ok rows."""
+    its runs by their motion, then the tail check of the ok rows (:func:`confirm_stern`)."""
     orient_by_motion(dets, p)
     confirm_stern(dets, length_px, p)
