@@ -308,7 +308,8 @@ def body_contrast(S: np.ndarray, t: np.ndarray, r_px: float) -> float:
 
 
 
-def edges_sub(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = EDGE_WINDOW_PX):
+def edges_sub(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = EDGE_WINDOW_PX,
+              interior: bool = False):
     """Sub-pixel lower (``t = -r_exp``) and upper (``+r_exp``) silhouette edge per strip column.
 
     Each edge is the sub-pixel extremum (parabola through three gradient
@@ -318,6 +319,9 @@ def edges_sub(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = EDGE
     the expected edges are read. Returns ``[(t_lo, g_lo, p_lo), (t_hi, g_hi,
     p_hi)]``: position [px], gradient strength, and the strength above the
     mean of the window (a true edge is a peak); strengths 0 without an edge.
+    With ``interior``, a maximum with a neighbour outside the window (or out
+    of view) is no edge either: the steepest change may lie beyond the
+    window, or there is none, and its position would be the window's limit.
     """
     nt, ns = S.shape
     k = int(np.ceil(win)) + 1
@@ -344,6 +348,10 @@ def edges_sub(S: np.ndarray, t: np.ndarray, r_exp: np.ndarray, win: float = EDGE
     pos = tg[i, cc] + off
     strength = np.maximum(g0, 0.0)
     peak = np.maximum(g0 - gmean, 0.0)
+    if interior:
+        inside = (gm >= 0) & (gp >= 0)
+        strength = np.where(inside, strength, 0.0)
+        peak = np.where(inside, peak, 0.0)
     return [(pos[:ns], strength[:ns], peak[:ns]), (pos[ns:], strength[ns:], peak[ns:])]
 
 

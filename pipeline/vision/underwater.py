@@ -66,7 +66,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.vision.body import Detection, FrameContext
-from pipeline.vision.underwater_measure import FrameMeasurer
+from pipeline.vision.underwater_measure import FrameMeasurer, quality
 from pipeline.vision.underwater_orient import finish_track, orient_by_motion, swap
 from pipeline.vision.underwater_params import PARAMS, UnderwaterParams
 from pipeline.vision.underwater_frame import UnderwaterFrame, preprocess
@@ -137,7 +137,28 @@ class UnderwaterTracker:
         return Detection(reason="not_found")
 
     def _from_prediction(self, frame, pred) -> Detection | None:
-        """The measurement seeded by the predicted ends, None unless it lies near them."""
+        """The measurement seeded by the predicted ends, None unless it lies near them.
+
+        Where the edges inside their windows bear no whole body near the
+        prediction (a placement pulled off by a bubble trail, say, that only
+        the maxima on the windows' borders draw back) the frame is measured
+        again taking those too, and the better measurement kept.
+        """
+        det = self._predicted(frame, pred)
+        if det is not None and det.ok:
+            return det
+        fitter = self.measurer.fitter
+        fitter.strict = False
+        try:
+            det2 = self._predicted(frame, pred)
+        finally:
+            fitter.strict = True
+        if det2 is not None and (det is None or quality(det2) > quality(det)):
+            return det2
+        return det
+
+    def _predicted(self, frame, pred) -> Detection | None:
+        """One measurement from the prediction (:meth:`_from_prediction`)."""
         h, t = pred
         if self.settled >= self.p.settled_frames:
             # the motion has settled the orientation: the predicted one only,

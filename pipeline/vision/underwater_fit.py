@@ -50,6 +50,9 @@ class SilhouetteFit:
     def __init__(self, body: BodyModel, p: UnderwaterParams = PARAMS):
         self.body = body
         self.p = p
+        # edges only where the maximum lies inside its window (``edges_sub``'s
+        # ``interior``); the tracker measures again without where that fails
+        self.strict = True
 
     def refine(self, frame, c, e, s_t) -> Silhouette | None:
         """Pass 2 for one orientation (head toward +s) from tail station ``s_t``."""
@@ -226,7 +229,7 @@ class SilhouetteFit:
         # needs for its edges (a body just under the surface)
         need_end = np.abs(t)[:, None] <= r_exp[None, :] + p.end_view_margin_px
         colv_end = (fin | ~need_end).all(axis=0) & centre
-        (lo, glo, plo), (hi, ghi, phi) = _edges_sub(S, t, r_exp, p.edge_win_px)
+        (lo, glo, plo), (hi, ghi, phi) = _edges_sub(S, t, r_exp, p.edge_win_px, interior=self.strict)
         cyl = colv & (r_exp > p.cylinder_cols_frac * R)
         if cyl.sum() < p.min_cyl_cols:
             cyl = colv & (r_exp > p.thin_r_px)
