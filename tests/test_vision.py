@@ -291,6 +291,39 @@ def test_an_ok_row_without_a_stern_face_and_narrow_widths_is_end_hidden():
     assert confirm_stern(few, 250.0) == 0 and few[4][1].ok
 
 
+def test_an_ok_row_off_the_tracks_motion_is_off_track():
+    # oracle: the rule of docs/tracking.md (under water, step 10) on hand-made
+    # detections: a body 250 px long moving 3 px a frame with an acceleration
+    # of 0.1 px/frame^2 and 0.2 px of noise; one row slid 4 px along its axis
+    # (both ends, the length kept) is off_track with its numbers kept, the
+    # others stay ok; a row 1.5 px off stays ok (under the 2 px floor); with
+    # fewer than 4 measured neighbours nothing is judged
+    from pipeline.vision.body import Detection
+    from pipeline.vision.underwater_orient import confirm_motion
+
+    rng = np.random.default_rng(5)
+    u = np.array([0.8, 0.6])
+
+    def track(shift):
+        dets = []
+        for k in range(30):
+            mid = np.array([100.0, 80.0]) + (3.0 * k + 0.05 * k * k) * u + rng.normal(0, 0.2, 2)
+            mid = mid + shift.get(k, 0.0) * u
+            dets.append((k, Detection(head_px=mid + 125 * u, tail_px=mid - 125 * u, ok=True,
+                                      reason="", cg_from="ends")))
+        return dets
+
+    dets = track({12: 4.0, 20: 1.5})
+    before = dets[12][1].head_px.copy()
+    assert confirm_motion(dets) == 1
+    d = dets[12][1]
+    assert (d.ok, d.reason, d.cg_from) == (False, "off_track", "ends")
+    np.testing.assert_array_equal(d.head_px, before)
+    assert all(d.ok for k, d in dets if k != 12)
+    few = track({2: 6.0})[:4]
+    assert confirm_motion(few) == 0 and all(d.ok for _, d in few)
+
+
 def test_tracking_does_not_depend_on_opencvs_thread_count():
     # oracle: the same frames (the under-water window, every 5th, as the run
     # samples it) tracked with OpenCV set to 1 and to 4 worker

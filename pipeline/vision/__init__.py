@@ -30,8 +30,10 @@ Library API
     known length along the measured axis), empty where nothing was measured.
     Under water the measurement uses the silhouette edges only
     (:mod:`pipeline.vision.underwater`); there ``reason`` may also be
-    ``no_support``, ``too_little_visible`` or ``end_hidden`` (the whole body
-    in view, one end's outline hidden: numbers from the other end).
+    ``no_support``, ``too_little_visible``, ``end_hidden`` (the whole body
+    in view, one end's outline hidden: numbers from the other end) or
+    ``off_track`` (both ends measured, the mid-point off the track's motion:
+    numbers kept).
     ``df.attrs``: ``frames_decoded``, ``frames_in_header``, ``fps_file``,
     ``every``, ``medium``, ``warnings`` (fps disagreement, truncation).
 ``track_frames(frames, background, camera, parallel=True)``

@@ -45,6 +45,9 @@ the cloud's. What stays is the geometry of the silhouette:
    (:func:`orient_by_motion`: the body moves nose first). Between frames
    the ends predicted from the last two measurements seed the measurement,
    kept only within ``plausible_L`` of the length of the prediction.
+   Once the track is finished, an ok row whose mid-point lies off a robust
+   quadratic in time through the rows about it is ``off_track``
+   (:func:`~pipeline.vision.underwater_orient.confirm_motion`).
 
 The pieces: :mod:`~pipeline.vision.underwater_frame` (the filtered frames,
 filled by tiles where strips read them), :mod:`~pipeline.vision.underwater_search`
@@ -139,13 +142,15 @@ class UnderwaterTracker:
     def _from_prediction(self, frame, pred) -> Detection | None:
         """The measurement seeded by the predicted ends, None unless it lies near them.
 
-        Where the edges inside their windows bear no whole body near the
-        prediction (a placement pulled off by a bubble trail, say, that only
-        the maxima on the windows' borders draw back) the frame is measured
-        again taking those too, and the better measurement kept.
+        Where the edges inside their windows bear no measurement near the
+        prediction, or a body wholly in view but not ok (a placement pulled
+        off by a bubble trail, say, that only the maxima on the windows'
+        borders draw back), the frame is measured again taking those too,
+        and the better measurement kept.
         """
         det = self._predicted(frame, pred)
-        if det is not None and det.ok:
+        if det is not None and (det.ok or det.cg_from and det.visible < self.p.whole):
+            # ok, or a body partly in view measured as well as it can be
             return det
         fitter = self.measurer.fitter
         fitter.strict = False

@@ -208,8 +208,77 @@ def confirm_stern(dets: list, length_px: float, p: UnderwaterParams = PARAMS) ->
     return n
 
 
+TUKEY_C = 4.685   # the biweight's tuning constant (95 % efficiency for Gaussian noise)
+
+
+def smooth_mid(k: np.ndarray, mid: np.ndarray, k0: float, p: UnderwaterParams = PARAMS):
+    """The mid-point at frame ``k0`` from a quadratic in time through ``(k, mid)`` [px].
+
+    Tukey-biweight reweighted least squares (``motion_iter`` passes), so
+    that a few rows off the motion do not move it; returns the fitted
+    ``(u, v)`` at ``k0`` and the robust scale of the residuals (1.4826
+    times their median, at least ``motion_scale_floor_px``).
+    """
+    X = np.stack([np.ones_like(k), k - k0, (k - k0) ** 2], axis=1)
+    w = np.ones(len(k))
+    beta = np.zeros((3, 2))
+    scale = p.motion_scale_floor_px
+    for _ in range(p.motion_iter):
+        sw = np.sqrt(w)[:, None]
+        beta = np.linalg.lstsq(X * sw, mid * sw, rcond=None)[0]
+        r = np.hypot(*(mid - X @ beta).T)
+        scale = max(1.4826 * float(np.median(r)), p.motion_scale_floor_px)
+        u = r / (TUKEY_C * scale)
+        w = np.where(u < 1.0, (1.0 - u * u) ** 2, 0.0)
+        if np.count_nonzero(w) < 3:
+            break
+    return beta[0], scale
+
+
+def confirm_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
+    """Withhold ``ok`` from a whole body whose position the track's motion does not confirm.
+
+    A rigid body's mid-point moves smoothly from frame to frame. Both ends
+    can slide along the axis together, the length kept (onto a bubble
+    trail behind the stern and a faint nose, say), and then every check of
+    one frame passes. For each ok row, the mid-points of the other measured
+    rows within ``motion_window`` sampling steps (``motion_min_rows`` of them
+    at least) give a robust quadratic in time (:func:`smooth_mid`); where
+    the row's mid-point lies off it by more than ``off_track_px`` and
+    ``off_track_spread`` times the fit's robust scale, the row becomes
+    ``off_track`` (``ok = 0``, its numbers kept). Measured on tuning clips
+    (docs/tracking.md, method step 10). All rows are judged on the track as
+    it was measured; ``dets`` is changed in place; returns the number of
+    rows changed.
+    """
+    rows = [i for i, (_, d) in enumerate(dets) if d.head_px is not None and d.cg_from]
+    if len(rows) <= p.motion_min_rows:
+        return 0
+    k = np.array([dets[i][0] for i in rows], float)
+    mid = np.array([0.5 * (dets[i][1].head_px + dets[i][1].tail_px) for i in rows])
+    step = float(np.median(np.diff(k))) if len(k) > 1 else 1.0
+    reach = p.motion_window * max(step, 1.0)
+    off = []
+    for j, i in enumerate(rows):
+        if not dets[i][1].ok:
+            continue
+        near = np.abs(k - k[j]) <= reach
+        near[j] = False
+        if np.count_nonzero(near) < p.motion_min_rows:
+            continue
+        at, scale = smooth_mid(k[near], mid[near], k[j], p)
+        if np.hypot(*(mid[j] - at)) > max(p.off_track_px, p.off_track_spread * scale):
+            off.append(i)
+    for i in off:
+        d = dets[i][1]
+        d.ok, d.reason = False, "off_track"
+    return len(off)
+
+
 def finish_track(dets: list, length_px: float, p: UnderwaterParams = PARAMS) -> None:
     """The track-level rules of an under-water track, in place: the orientation of
-    its runs by their motion, then the tail check of the ok rows (:func:`confirm_stern`)."""
+    its runs by their motion, the tail check of the ok rows (:func:`confirm_stern`),
+    then the check of their positions against the motion (:func:`confirm_motion`)."""
     orient_by_motion(dets, p)
     confirm_stern(dets, length_px, p)
+    confirm_motion(dets, p)

@@ -121,6 +121,13 @@ class UnderwaterParams:
     vel_min_span: int = 3               # frames the velocity's points must span
     settled_frames: int = 3             # measurements in a row moving nose first by more:
     #                                     the predicted orientation only is refined
+    # 10. positions against the motion
+    motion_window: int = 8              # sampling steps either side of a row: its neighbours
+    motion_min_rows: int = 4            # measured neighbours needed to judge a row
+    motion_iter: int = 6                # reweighted passes of the quadratic in time
+    motion_scale_floor_px: float = 0.3  # least robust scale of its residuals
+    off_track_px: float = 2.0           # an ok row's mid-point further off the quadratic: off_track
+    off_track_spread: float = 4.0       # and more than this many robust scales
 
 
 #: the constants in use
