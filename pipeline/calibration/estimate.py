@@ -93,12 +93,14 @@ def fit(evaluate, n_runs: int, x0, lower, upper) -> Fit:
 
 
 def uncertainty(jac: np.ndarray, r: np.ndarray, x: np.ndarray, names, lower=None,
-                upper=None) -> dict:
+                upper=None, nuisance: int = 0) -> dict:
     """Standard errors, correlations, 95 % intervals and identifiability at the optimum.
 
     jac (m, p), r (m,) : weighted residuals and their Jacobian; x (p,) the estimate;
     lower, upper : the bounds of the fit: an estimate on a bound is not identified
     (the data push it out of its range, and no interval from the Jacobian holds there).
+    nuisance : parameters profiled out of the residuals before (offsets, say),
+    taken from the degrees of freedom.
     Returns {"chi2", "dof", "s2", "cov" (p, p; inf where unknown), "std" (p,),
     "ci95" (p, 2), "corr", "singular_values", "condition", "identifiable" (p,),
     "reason" (p,)}.
@@ -107,7 +109,7 @@ def uncertainty(jac: np.ndarray, r: np.ndarray, x: np.ndarray, names, lower=None
 
     m, p = jac.shape
     chi2 = float(r @ r)
-    dof = m - p
+    dof = m - p - int(nuisance)
     s2 = chi2 / dof if dof > 0 else float("nan")
     u, sv, vt = np.linalg.svd(jac, full_matrices=False)
     tiny = sv <= sv.max(initial=0.0) * 1e-12 if sv.size else np.zeros(0, bool)

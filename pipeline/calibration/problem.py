@@ -13,7 +13,15 @@ The residuals are the comparison's own quantities at the track times, each
 divided by its uncertainty (:func:`weighted_residuals`):
 
     r = ((theta_sim - theta_data) / sigma_slope,
-         (dx_sim - dx_data) / sigma_cg_x, (dy_sim - dy_data) / sigma_cg_y)
+         (dx_sim - dx_data - c_x) / sigma_cg_x, (dy_sim - dy_data - c_y) / sigma_cg_y)
+
+where c_x, c_y are the run's mean displacement differences
+(:data:`NUISANCE_PER_RUN` parameters profiled out): both displacements are
+counted from the first track sample, whose own tracking error (often the
+largest: the nose just under the surface, a short axis) would otherwise
+shift every displacement of the run by the same amount. With the
+published track of a rigid body, only the trajectory's shape constrains
+the coefficients.
 
 with sigma the run's data uncertainty u_D of the comparison (the scatter of
 each measured series about a cubic in time,
@@ -122,10 +130,17 @@ def simulate_cases(run: RunData, names, values) -> dict[str, np.ndarray]:
     return out
 
 
+NUISANCE_PER_RUN = 2   # the offsets c_x, c_y of the displacements (module docstring)
+
+
 def weighted_residuals(run: RunData, sim: dict) -> np.ndarray:
     """(K, 3 n) weighted residuals (see the module docstring) of simulated series (K, n)."""
-    parts = [(sim[key] - getattr(run, key)[None, :]) / run.sigma[key]
-             for key in ("slope_deg", "dx_mm", "dy_mm")]
+    parts = []
+    for key in ("slope_deg", "dx_mm", "dy_mm"):
+        z = (sim[key] - getattr(run, key)[None, :]) / run.sigma[key]
+        if key != "slope_deg":
+            z = z - z.mean(axis=1, keepdims=True)
+        parts.append(z)
     return np.concatenate(parts, axis=1)
 
 
