@@ -126,6 +126,32 @@ def test_bootstrap_spread_matches_the_jacobian_errors():
     assert np.all(b["ci95"][:, 0] < f.x) and np.all(f.x < b["ci95"][:, 1])
 
 
+def test_a_coefficient_tied_to_one_without_a_number_has_none():
+    # oracle: a Jacobian built for the correlations corr(a, c) = 0.5 and
+    # corr(b, a) = corr(b, c) = 0; c sits on its upper bound (no number):
+    # a, tied to it, is conditional and gets none; b keeps its number; with
+    # c off the bound all three keep theirs
+    rng = np.random.default_rng(1)
+    C = 1e-4 * np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.0], [0.5, 0.0, 1.0]])
+    R = np.linalg.cholesky(np.linalg.inv(C)).T
+    Q, _ = np.linalg.qr(rng.normal(size=(50, 3)))
+    J = Q @ R
+    r = rng.normal(size=50)
+    r -= Q @ (Q.T @ r)                                   # residuals at an optimum: J^T r = 0
+    names = ["a", "b", "c"]
+    for x, known in ((np.array([1.0, 1.0, 2.0]), [False, True, False]),
+                     (np.array([1.0, 1.0, 1.5]), [True, True, True])):
+        u = E.uncertainty(J, r, x, names, lower=np.zeros(3), upper=np.array([5.0, 5.0, 2.0]))
+        assert u["corr"][0, 2] == pytest.approx(0.5, abs=1e-9)
+        u = E.conditional_check(u, names)
+        assert u["identifiable"] == known
+    assert u["reason"] == ["", "", ""]
+    u = E.conditional_check(E.uncertainty(J, r, np.array([1.0, 1.0, 2.0]), names,
+                                          lower=np.zeros(3), upper=np.array([5.0, 5.0, 2.0])),
+                            names)
+    assert u["reason"][0].startswith("conditional on c") and "+0.50" in u["reason"][0]
+
+
 def test_leave_one_out_moves_along_a_bound():
     # the full fit sits on the upper bound of b; the refits without one run move along it
     # or off it (oracle: scipy's bounded linear least squares, lsq_linear)

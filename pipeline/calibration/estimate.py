@@ -21,6 +21,8 @@ parameters x are dimensionless (multipliers of the coefficients' defaults).
 - :func:`curvature_check`: the same for a direction along which the cost,
   two standard errors out, rises far less than the Jacobian predicts (a
   nonlinear or biased cost, where the local interval does not hold);
+- :func:`conditional_check`: a coefficient correlated with one that has no
+  number gets none either;
 - :func:`bootstrap`: the fit repeated on runs drawn with replacement;
 - :func:`leave_one_out`: the fit without each run in turn, and that run's
   error predicted by it.
@@ -204,6 +206,36 @@ def curvature_check(evaluate, n_runs: int, x, jac, r, u: dict, names, lower, upp
                               + f"the cost rises {worst:.2f} of what its curvature predicts "
                               f"{PROBE_STEPS:g} standard errors away (the interval from the "
                               "Jacobian does not hold)")
+    return u
+
+
+def conditional_check(u: dict, names) -> dict:
+    """A coefficient correlated with one that has no number has none either:
+    ``u`` (of :func:`uncertainty`, after :func:`curvature_check`) changed in place.
+
+    Where a coefficient is not identifiable (flat, degenerate, on a bound, or
+    refused by the curvature check), the estimate of any other coefficient
+    whose correlation with it exceeds ``TAKES_PART`` in size is only what it
+    is for the place the fit happened to leave the unknown one (a bound, a
+    point of a flat valley); its interval does not hold. Measured on the
+    shipped campaign (six kinematic truths, reduced chi2 1044): with
+    crossflow_cd and axial_cd on their upper bounds, added_mass_scale came
+    out 1.61 +- 0.09, correlated -0.50 and -0.32 with them. Returns ``u``.
+    """
+    unknown = [k for k in range(len(names)) if not u["identifiable"][k]]
+    if not unknown:
+        return u
+    corr = np.asarray(u["corr"], float)
+    for k in range(len(names)):
+        if not u["identifiable"][k]:
+            continue
+        tied = [q for q in unknown
+                if not np.isfinite(corr[k, q]) or abs(corr[k, q]) > TAKES_PART]
+        if tied:
+            u["identifiable"][k] = False
+            u["reason"][k] = ("conditional on " + ", ".join(names[q] for q in tied)
+                              + " (correlated with what the runs do not pin down: "
+                              + ", ".join(f"{corr[k, q]:+.2f}" for q in tied) + ")")
     return u
 
 

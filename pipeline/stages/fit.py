@@ -151,6 +151,7 @@ def run_fit(client, runs: list[P.RunData], names: list[str], holdout: str = "loo
     f = E.fit(evaluate, n, x0, lo, hi)
     u = E.uncertainty(f.jac, f.r, f.x, names, lo, hi, nuisance=P.NUISANCE_PER_RUN * n)
     u = E.curvature_check(evaluate, n, f.x, f.jac, f.r, u, names, lo, hi)
+    u = E.conditional_check(u, names)
     start = [(f.r[None, a:b], f.jac[None, a:b]) for a, b in f.run_slices]
     boot = E.bootstrap(evaluate, n, f.x, lo, hi, n_boot, seed, start) if n_boot > 1 else None
     loo = E.leave_one_out(evaluate, n, f.x, lo, hi, start) if holdout == "loo" and n > 1 else None
