@@ -297,7 +297,7 @@ def test_an_ok_row_off_the_tracks_motion_is_off_track():
     # of 0.1 px/frame^2 and 0.2 px of noise; one row slid 4 px along its axis
     # (both ends, the length kept) is off_track with its numbers kept, the
     # others stay ok; a row 1.5 px off stays ok (under the 2 px floor); with
-    # fewer than 4 measured neighbours nothing is judged
+    # fewer than 4 measured neighbours, or none on one side, nothing is judged
     from pipeline.vision.body import Detection
     from pipeline.vision.underwater_orient import confirm_motion
 
@@ -322,6 +322,9 @@ def test_an_ok_row_off_the_tracks_motion_is_off_track():
     assert all(d.ok for k, d in dets if k != 12)
     few = track({2: 6.0})[:4]
     assert confirm_motion(few) == 0 and all(d.ok for _, d in few)
+    # the last row has no row after it: an extrapolation, not judged
+    last = track({29: 6.0})
+    assert confirm_motion(last) == 0 and last[29][1].ok
 
 
 def test_tracking_does_not_depend_on_opencvs_thread_count():

@@ -201,7 +201,11 @@ class FrameMeasurer:
         det.stern_face = bool(np.isfinite(fit.face_off))
         det.width_amp = float(fit.amp)
         det.support = fit.support
-        tail_seen = tail_in and fit.sup_tail >= p.min_end_support
+        # the stern face placed the tail and the nose lies the known length
+        # from it: two cues agree, whatever bubbles hide of the stern cone
+        face_confirms = (det.stern_face and head_in and fit.sup_head >= p.min_end_support
+                         and abs(o.scale - 1.0) * L <= p.face_length_px)
+        tail_seen = tail_in and (fit.sup_tail >= p.min_end_support or face_confirms)
         head_seen = head_in and fit.sup_head >= p.min_end_support
         # an end in view whose outline finds no edges (bubbles in front of
         # it) is hidden, not out of view

@@ -216,8 +216,11 @@ def smooth_mid(k: np.ndarray, mid: np.ndarray, k0: float, p: UnderwaterParams = 
 
     Tukey-biweight reweighted least squares (``motion_iter`` passes), so
     that a few rows off the motion do not move it; returns the fitted
-    ``(u, v)`` at ``k0`` and the robust scale of the residuals (1.4826
-    times their median, at least ``motion_scale_floor_px``).
+    ``(u, v)`` at ``k0``, the robust scale of the residuals (1.4826
+    times their median, at least ``motion_scale_floor_px``) and the
+    leverage of ``k0`` (``[(X^T W X)^-1]_00`` with ``W`` normalised to a
+    largest weight of 1: the variance of the fitted value there in units
+    of the scale squared; small inside the rows, large beyond them).
     """
     X = np.stack([np.ones_like(k), k - k0, (k - k0) ** 2], axis=1)
     w = np.ones(len(k))
@@ -232,7 +235,12 @@ def smooth_mid(k: np.ndarray, mid: np.ndarray, k0: float, p: UnderwaterParams = 
         w = np.where(u < 1.0, (1.0 - u * u) ** 2, 0.0)
         if np.count_nonzero(w) < 3:
             break
-    return beta[0], scale
+    A = (X * w[:, None]).T @ X
+    try:
+        lev = float(np.linalg.inv(A)[0, 0])
+    except np.linalg.LinAlgError:
+        lev = float("inf")
+    return beta[0], scale, lev
 
 
 def confirm_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
@@ -243,9 +251,10 @@ def confirm_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
     trail behind the stern and a faint nose, say), and then every check of
     one frame passes. For each ok row, the mid-points of the other measured
     rows within ``motion_window`` sampling steps (``motion_min_rows`` of them
-    at least) give a robust quadratic in time (:func:`smooth_mid`); where
-    the row's mid-point lies off it by more than ``off_track_px`` and
-    ``off_track_spread`` times the fit's robust scale, the row becomes
+    at least, ``motion_side_rows`` of them on either side) give a robust
+    quadratic in time (:func:`smooth_mid`); where the row's mid-point lies
+    off it by more than ``off_track_px`` and ``off_track_spread`` times the
+    fit's robust scale and ``sqrt(1 + leverage)``, the row becomes
     ``off_track`` (``ok = 0``, its numbers kept). Measured on tuning clips
     (docs/tracking.md, method step 10). All rows are judged on the track as
     it was measured; ``dets`` is changed in place; returns the number of
@@ -264,10 +273,15 @@ def confirm_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
             continue
         near = np.abs(k - k[j]) <= reach
         near[j] = False
-        if np.count_nonzero(near) < p.motion_min_rows:
-            continue
-        at, scale = smooth_mid(k[near], mid[near], k[j], p)
-        if np.hypot(*(mid[j] - at)) > max(p.off_track_px, p.off_track_spread * scale):
+        if np.count_nonzero(near) < p.motion_min_rows or min(
+                np.count_nonzero(near & (k < k[j])),
+                np.count_nonzero(near & (k > k[j]))) < p.motion_side_rows:
+            continue   # too few rows about it, or too few on one side (an extrapolation)
+        at, scale, lev = smooth_mid(k[near], mid[near], k[j], p)
+        # a new point's residual has the variance scale^2 (1 + lev): an
+        # extrapolation (all neighbours on one side) is allowed more
+        if np.hypot(*(mid[j] - at)) > max(p.off_track_px,
+                                          p.off_track_spread * scale * np.sqrt(1.0 + lev)):
             off.append(i)
     for i in off:
         d = dets[i][1]

@@ -97,6 +97,8 @@ class UnderwaterParams:
     min_support: float = 0.6            # share of supporting columns for a measurement
     min_end_support: float = 0.5        # the same for the columns of one shaped end
     min_end_cols: int = 4               # columns of a shaped end needed to judge it
+    face_length_px: float = 1.0         # a stern face this close to the known length from a seen
+    #                                     nose confirms the tail without its cone's edges
     min_axis_fraction: float = 0.3      # visible share of the length needed for an axis
     view_slack: float = 0.1             # placed by the template with less than that minus this
     #                                     in view, an orientation is not refined
@@ -124,6 +126,7 @@ class UnderwaterParams:
     # 10. positions against the motion
     motion_window: int = 8              # sampling steps either side of a row: its neighbours
     motion_min_rows: int = 4            # measured neighbours needed to judge a row
+    motion_side_rows: int = 1           # of them on either side in time at least
     motion_iter: int = 6                # reweighted passes of the quadratic in time
     motion_scale_floor_px: float = 0.3  # least robust scale of its residuals
     off_track_px: float = 2.0           # an ok row's mid-point further off the quadratic: off_track
