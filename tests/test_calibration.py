@@ -203,3 +203,27 @@ def test_the_curvature_check_keeps_a_quadratic_cost_and_drops_a_flatter_one():
     uf = E.curvature_check(evf, 1, ff.x, ff.jac, ff.r, uf, ["k"], [0.0], [3.0])
     assert uf["identifiable"] == [False]
     assert uf["reason"][0].startswith("flat: the cost rises ")
+
+
+def test_a_constant_offset_of_the_displacements_leaves_no_residual():
+    # oracle: the module docstring of pipeline.calibration.problem: data equal
+    # to the simulation plus a constant shift of each displacement (the first
+    # sample's tracking error) give zero displacement residuals; a shift of
+    # the slope is not taken out, and a displacement error that varies in
+    # time stays (its mean taken out)
+    from pipeline.calibration import problem as P
+
+    n = 9
+    sim = {"slope_deg": np.linspace(50, 60, n)[None, :], "dx_mm": np.linspace(0, 80, n)[None, :],
+           "dy_mm": np.linspace(0, -40, n)[None, :]}
+
+    class Run:
+        sigma = {"slope_deg": 0.1, "dx_mm": 2.0, "dy_mm": 2.0}
+        slope_deg = sim["slope_deg"][0] + 0.3
+        dx_mm = sim["dx_mm"][0] + 7.0
+        dy_mm = sim["dy_mm"][0] - 5.0 + np.linspace(-1, 1, n)
+
+    r = P.weighted_residuals(Run, sim)[0]
+    np.testing.assert_allclose(r[:n], -3.0)                      # slope: -0.3 / 0.1
+    np.testing.assert_allclose(r[n:2 * n], 0.0, atol=1e-12)       # dx: the offset gone
+    np.testing.assert_allclose(r[2 * n:], -np.linspace(-1, 1, n) / 2.0, atol=1e-12)

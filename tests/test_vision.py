@@ -384,3 +384,29 @@ def test_nose_under_the_water_line_is_not_a_short_body(below_px):
     cg = tail + 0.54 * (head - tail)
     cg_px = np.array([r["cg_x_mm"], -r["cg_y_mm"]]) / mpp
     assert np.hypot(*(cg_px - cg)) < 1.0
+
+
+def test_an_edge_on_the_border_of_its_window_is_no_edge():
+    # oracle: strips of one column, a blurred step (sigmoid) 1.3 px from the
+    # expected edge lies inside the 2.5 px window: found at its sub-pixel
+    # place either way; a step 4 px away leaves the window's largest change
+    # on its border, rising beyond it: taken (at the border) without
+    # ``interior``, no edge with it
+    from pipeline.vision.strip import edges_sub
+
+    t = np.arange(-20.0, 21.0)
+    r_exp = np.array([10.0])
+
+    def strip(edge):
+        # body (200) inside |t| < edge, water (50) outside, on both sides
+        return (50.0 + 150.0 / (1.0 + np.exp((np.abs(t) - edge) / 0.6)))[:, None]
+
+    for interior in (False, True):
+        (lo, g_lo, p_lo, *_), (hi, g_hi, p_hi, *_) = edges_sub(strip(11.3), t, r_exp, 2.5,
+                                                             interior=interior)
+        assert hi[0] == pytest.approx(11.3, abs=0.1) and p_hi[0] > 0
+        assert lo[0] == pytest.approx(-11.3, abs=0.1) and p_lo[0] > 0
+    (_, _, p_out), (hi, _, p_hi) = edges_sub(strip(14.0), t, r_exp, 2.5)
+    assert p_hi[0] > 0 and abs(hi[0] - 12.5) <= 0.5         # the border, taken as an edge
+    (_, _, p_out), (_, _, p_hi) = edges_sub(strip(14.0), t, r_exp, 2.5, interior=True)
+    assert p_hi[0] == 0.0 and p_out[0] == 0.0
