@@ -19,9 +19,9 @@ where c_x, c_y are the run's mean displacement differences
 (:data:`NUISANCE_PER_RUN` parameters profiled out): both displacements are
 counted from the first track sample, whose own tracking error (often the
 largest: the nose just under the surface, a short axis) would otherwise
-shift every displacement of the run by the same amount. With the
-published track of a rigid body, only the trajectory's shape constrains
-the coefficients.
+shift every displacement of the run by the same amount. With the offsets
+taken out, the shape of the trajectory constrains the coefficients, not
+where its first sample put it.
 
 with sigma the run's data uncertainty u_D of the comparison (the scatter of
 each measured series about a cubic in time,

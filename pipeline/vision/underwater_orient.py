@@ -217,10 +217,10 @@ def smooth_mid(k: np.ndarray, mid: np.ndarray, k0: float, p: UnderwaterParams = 
     Tukey-biweight reweighted least squares (``motion_iter`` passes), so
     that a few rows off the motion do not move it; returns the fitted
     ``(u, v)`` at ``k0``, the robust scale of the residuals (1.4826
-    times their median, at least ``motion_scale_floor_px``) and the
-    leverage of ``k0`` (``[(X^T W X)^-1]_00`` with ``W`` normalised to a
-    largest weight of 1: the variance of the fitted value there in units
-    of the scale squared; small inside the rows, large beyond them).
+    times the median distance, at least ``motion_scale_floor_px``) and the
+    leverage of ``k0`` (``[(X^T W X)^-1]_00`` with ``W`` the final weights,
+    each at most 1: the variance of the fitted value there in units of the
+    scale squared; small amid the rows, larger toward their ends).
     """
     X = np.stack([np.ones_like(k), k - k0, (k - k0) ** 2], axis=1)
     w = np.ones(len(k))
@@ -278,8 +278,8 @@ def confirm_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
                 np.count_nonzero(near & (k > k[j]))) < p.motion_side_rows:
             continue   # too few rows about it, or too few on one side (an extrapolation)
         at, scale, lev = smooth_mid(k[near], mid[near], k[j], p)
-        # a new point's residual has the variance scale^2 (1 + lev): an
-        # extrapolation (all neighbours on one side) is allowed more
+        # a new point's residual has the variance scale^2 (1 + lev): a row
+        # near the end of the rows about it is allowed more
         if np.hypot(*(mid[j] - at)) > max(p.off_track_px,
                                           p.off_track_spread * scale * np.sqrt(1.0 + lev)):
             off.append(i)
