@@ -86,6 +86,7 @@ class UnderwaterTracker:
         self.ctx = ctx
         self.p = p
         self.measurer = FrameMeasurer(ctx, p)
+        self.loose = FrameMeasurer(ctx, p, strict=False)   # edges on their window's border too
         # [(k, head_px, tail_px, other)] of the last trusted measurements;
         # ``other`` the (head, tail) of the other orientation's fit, or None
         self.last: list = []
@@ -152,27 +153,23 @@ class UnderwaterTracker:
         if det is not None and (det.ok or det.cg_from and det.visible < self.p.whole):
             # ok, or a body partly in view measured as well as it can be
             return det
-        fitter = self.measurer.fitter
-        fitter.strict = False
-        try:
-            det2 = self._predicted(frame, pred)
-        finally:
-            fitter.strict = True
+        det2 = self._predicted(frame, pred, self.loose)
         if det2 is not None and (det is None or quality(det2) > quality(det)):
             return det2
         return det
 
-    def _predicted(self, frame, pred) -> Detection | None:
-        """One measurement from the prediction (:meth:`_from_prediction`)."""
+    def _predicted(self, frame, pred, measurer: FrameMeasurer | None = None) -> Detection | None:
+        """One measurement from the prediction (:meth:`_from_prediction`), by
+        ``measurer`` (default the tracker's own, with the strict edge rule)."""
+        m = measurer or self.measurer
         h, t = pred
         if self.settled >= self.p.settled_frames:
             # the motion has settled the orientation: the predicted one only,
             # both again where it does not land near the prediction
-            det = self.measure(frame, (h + t) / 2.0, h - t, head_prior=h, window=True,
-                               single=True)
+            det = m.measure(frame, (h + t) / 2.0, h - t, head_prior=h, window=True, single=True)
             if det.head_px is not None and self._plausible(det, pred):
                 return det
-        det = self.measure(frame, (h + t) / 2.0, h - t, head_prior=h, window=True)
+        det = m.measure(frame, (h + t) / 2.0, h - t, head_prior=h, window=True)
         return None if det.head_px is None else self._near(det, pred)
 
     def _search(self, k: int, frame, pred) -> Detection | None:

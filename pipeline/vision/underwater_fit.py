@@ -47,12 +47,13 @@ class SilhouetteFit:
     """Pass 2 on one frame: strips of the smoothed image of an
     :class:`~pipeline.vision.underwater_frame.UnderwaterFrame`."""
 
-    def __init__(self, body: BodyModel, p: UnderwaterParams = PARAMS):
+    def __init__(self, body: BodyModel, p: UnderwaterParams = PARAMS, strict: bool = True):
         self.body = body
         self.p = p
-        # edges only where the maximum lies inside its window (``edges_sub``'s
-        # ``interior``); the tracker measures again without where that fails
-        self.strict = True
+        # ``strict``: edges only where the maximum lies inside its window
+        # (``edges_sub``'s ``interior``); the tracker measures again without
+        # where that fails (:meth:`UnderwaterTracker._from_prediction`)
+        self.strict = strict
 
     def refine(self, frame, c, e, s_t) -> Silhouette | None:
         """Pass 2 for one orientation (head toward +s) from tail station ``s_t``."""
@@ -229,7 +230,8 @@ class SilhouetteFit:
         # needs for its edges (a body just under the surface)
         need_end = np.abs(t)[:, None] <= r_exp[None, :] + p.end_view_margin_px
         colv_end = (fin | ~need_end).all(axis=0) & centre
-        (lo, glo, plo), (hi, ghi, phi) = _edges_sub(S, t, r_exp, p.edge_win_px, interior=self.strict)
+        (lo, glo, plo), (hi, ghi, phi) = _edges_sub(S, t, r_exp, p.edge_win_px,
+                                                    interior=self.strict)
         cyl = colv & (r_exp > p.cylinder_cols_frac * R)
         if cyl.sum() < p.min_cyl_cols:
             cyl = colv & (r_exp > p.thin_r_px)

@@ -29,10 +29,10 @@ def quality(det: Detection) -> tuple:
 class FrameMeasurer:
     """Steps 3-6 of :mod:`pipeline.vision.underwater` on one frame at a time."""
 
-    def __init__(self, ctx: FrameContext, p: UnderwaterParams = PARAMS):
+    def __init__(self, ctx: FrameContext, p: UnderwaterParams = PARAMS, strict: bool = True):
         self.ctx = ctx
         self.p = p
-        self.fitter = SilhouetteFit(ctx.body, p)
+        self.fitter = SilhouetteFit(ctx.body, p, strict)   # (strict: its edge rule)
         self._templates: dict = {}   # the edge template's transforms per strip geometry
 
     def measure(self, frame, center, direction, head_prior=None, window=False,
