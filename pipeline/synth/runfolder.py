@@ -10,6 +10,7 @@ partial run behind. Same scenario, seed and options give byte-identical files.
 from __future__ import annotations
 
 import concurrent.futures
+import copy
 import contextlib
 import dataclasses
 import json
@@ -238,9 +239,14 @@ def _write_videos(sc: Scenario, folder: Path, quiet: bool) -> None:
         # The two videos are independent (every frame renders on its own, in
         # any order): the under-water one renders in a second process while
         # this one renders the on-shore video. Same bytes as one after the other.
+        # The job's arguments are pickled by the pool's feeder thread while
+        # this thread renders: the worker gets its own copy of the scenario,
+        # whose caches the on-shore rendering fills meanwhile (pickling the
+        # shared one failed with "dictionary changed size during iteration").
         ctx = multiprocessing.get_context("fork") if hasattr(os, "fork") else None
         with concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
-            job = pool.submit(write_video, sc, "underwater", folder / "underwater.mp4")
+            job = pool.submit(write_video, copy.deepcopy(sc), "underwater",
+                              folder / "underwater.mp4")
             write_video(sc, "onshore", folder / "onshore.mp4", prog)
             job.result()
             prog.update(sc.cameras["underwater"].n_frames)
