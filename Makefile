@@ -25,8 +25,12 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
+# The suite runs on TEST_WORKERS processes (pytest-xdist), a test file per
+# process at a time: the files that share a rendered run render it once each.
+TEST_WORKERS ?= 2
+
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 # Only the videos: the run's log, truth and run.toml are inputs kept in git.
 $(SHIPPED_VIDEOS) &: | $(STAMP)
