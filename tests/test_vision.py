@@ -410,3 +410,32 @@ def test_an_edge_on_the_border_of_its_window_is_no_edge():
     assert p_hi[0] > 0 and abs(hi[0] - 12.5) <= 0.5         # the border, taken as an edge
     (_, _, p_out), (_, _, p_hi) = edges_sub(strip(14.0), t, r_exp, 2.5, interior=True)
     assert p_hi[0] == 0.0 and p_out[0] == 0.0
+
+
+def test_edges_no_stronger_than_the_changes_about_them_are_no_body():
+    # oracle: the same body (50 on water 150) measured on its true axis, on
+    # clean water (ok) and with stripes (30 and 200, 4 px each) from 5 px
+    # beyond its outline on: its edges still lie on the silhouette (support),
+    # but stand out of nothing
+    from pipeline.vision.body import FrameContext
+    from pipeline.vision.underwater_frame import UnderwaterFrame
+    from pipeline.vision.underwater_measure import FrameMeasurer
+
+    mmpx = 8.0
+    cam = camera(mmpx, name="underwater")
+    size = (160, 420)
+    body = BodyModel(cam.shape, mmpx)
+    tail = np.array([80.0, 80.0])
+    img, head = render_body(tail, 0.0, mmpx, size=size, bg=150.0, body=50.0)
+    ctx = FrameContext(body, size, (0.0, float(size[0])))
+    v = np.arange(size[0])[:, None] - 80.0
+    stripes = np.where(np.abs(v) > body.r_max_px + 5.0,
+                       np.where((np.floor(v / 4.0) % 2) == 0, 30.0, 200.0), 0.0)
+    out = {}
+    for name, gray in (("clean", img), ("striped", np.where(stripes > 0, stripes, img))):
+        fr = UnderwaterFrame(size, ctx.usable_rows).load(np.clip(gray, 0, 255).astype(np.uint8))
+        m = FrameMeasurer(ctx)
+        out[name] = m.measure(fr, (tail + head) / 2.0, head - tail)
+    assert out["clean"].ok and np.hypot(*(out["clean"].head_px - head)) < 1.0
+    assert out["striped"].reason == "no_contrast" and not out["striped"].ok
+

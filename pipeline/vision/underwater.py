@@ -36,7 +36,8 @@ the cloud's. What stays is the geometry of the silhouette:
    stern (by 1 px) is an edge in the bubbles, not the face.
 
 5. **Checks and orientation.** A measurement counts only where most body
-   columns in view have an edge on the fitted silhouette, and an end only
+   columns in view have an edge on the fitted silhouette, standing out of
+   the changes about it (``no_contrast`` otherwise), and an end only
    where its narrowing profile does. An end is *in view* where the fitted
    silhouette about it lies in the picture and under the surface; an end in
    view whose profile finds no edges (bubbles in front of it) is

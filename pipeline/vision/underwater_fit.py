@@ -164,6 +164,19 @@ class SilhouetteFit:
         on_lo = st["ok_lo"] & (np.abs((ax_t - lo) - r_exp) < p.support_px)
         on_hi = st["ok_hi"] & (np.abs((hi - ax_t) - r_exp) < p.support_px)
         fit.support = float(max((on_lo & body_c).sum(), (on_hi & body_c).sum()) / nb)
+        # contrast: the supporting edges' median change over the strip's mean
+        # change away from the silhouette (noise, texture, rays; the median of
+        # a smooth 8-bit picture is 0)
+        G = np.abs(np.diff(st["S"], axis=0))
+        tg = st["t"][:-1] + 0.5
+        far = (np.abs(tg)[:, None] > r_exp[None, :] + p.edge_win_px + p.contrast_gap_px) \
+            & np.isfinite(G) & colv[None, :]
+        ge = np.concatenate([st["glo"][on_lo & body_c], st["ghi"][on_hi & body_c]])
+        if far.any() and ge.size:
+            g_bg = float(G[far].mean())
+            fit.contrast = float(np.median(ge) / g_bg) if g_bg > 0 else float("inf")
+        else:
+            fit.contrast = float("nan")   # no room about the outline to judge
         u_rel = (s - s_t) / (scale * body.length_px)
         on_any = on_lo | on_hi
         for name, part in (("sup_tail", u_rel < 0.5), ("sup_head", u_rel >= 0.5)):
@@ -243,7 +256,8 @@ class SilhouetteFit:
         ok_lo = colv & (plo > thr)
         ok_hi = colv & (phi > thr)
         return dict(s=s, r_exp=r_exp, colv=colv, colv_end=colv_end, lo=lo, hi=hi, glo=glo,
-                    ghi=ghi, ok_lo=ok_lo, ok_hi=ok_hi, strong=ok_lo & ok_hi, scale_now=scale)
+                    ghi=ghi, ok_lo=ok_lo, ok_hi=ok_hi, strong=ok_lo & ok_hi, scale_now=scale,
+                    S=S, t=t)
 
     def _axis(self, ed, c, e):
         """The axis refitted through the edge midpoints: (c, e, offset a), or None.
@@ -288,4 +302,3 @@ class SilhouetteFit:
         wv = np.concatenate([ok_lo & (r_exp > p.width_r_px), ok_hi & (r_exp > p.width_r_px)])
         return fit_profile(self.body, ss, ww, wv, reverse=False, fix_scale=fix_scale,
                            init=(s_t, scale, 1.0), max_iter=p.fit_max_iter)
-

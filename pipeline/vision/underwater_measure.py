@@ -216,6 +216,10 @@ class FrameMeasurer:
         if fit.support < p.min_support:
             det.reason = "no_support"
             return det
+        if fit.contrast < p.min_contrast:
+            # edges no stronger than the changes about them: texture, not a body
+            det.reason = "no_contrast"
+            return det
         if det.visible < p.min_axis_fraction:
             det.reason = "too_little_visible"
             return det

@@ -95,6 +95,8 @@ class UnderwaterParams:
     support_px: float = 1.0             # an edge within this of the fitted silhouette supports it
     support_r_px: float = 2.5           # columns of r above this count for the support
     min_support: float = 0.6            # share of supporting columns for a measurement
+    min_contrast: float = 2.5           # supporting edges' median change over the mean one
+    contrast_gap_px: float = 2.0        # about them: rows this far beyond the edge windows
     min_end_support: float = 0.5        # the same for the columns of one shaped end
     min_end_cols: int = 4               # columns of a shaped end needed to judge it
     face_length_px: float = 1.0         # a stern face this close to the known length from a seen
