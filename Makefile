@@ -25,8 +25,9 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-# The suite runs on TEST_WORKERS processes (pytest-xdist), a test file per
-# process at a time: the files that share a rendered run render it once each.
+# The suite runs on TEST_WORKERS processes (pytest-xdist). A test file stays on
+# one process, so its module fixtures are made once; a session fixture is made
+# once in each process that uses it.
 TEST_WORKERS ?= 2
 
 test: $(STAMP)
