@@ -99,10 +99,23 @@ def test_under_water_pieces(tmp_path, monkeypatch):
         et = np.hypot(df.tail_u_px - tt.tu, df.tail_v_px - tt.tv).to_numpy()
         ok = df["ok"].to_numpy() == 1
         ok[:first] = False
-        return ok.sum(), np.sqrt(np.mean(eh[ok] ** 2)), np.sqrt(np.mean(et[ok] ** 2))
+        wrong = int((ok & (np.maximum(eh, et) > 3.0)).sum())
+        return ok.sum(), np.sqrt(np.mean(eh[ok] ** 2)), np.sqrt(np.mean(et[ok] ** 2)), wrong
 
-    n1, h1, t1 = second_piece(whole)
-    n2, h2, t2 = second_piece(forked)
+    # with every rule, no ok row of the second piece is more than 3 px off
+    assert second_piece(whole)[3] == 0 and second_piece(forked)[3] == 0
+    # the count and the RMS compare the tracking of the pieces: without the
+    # placement rule (docs/tracking.md, under water, step 8), a flag on two
+    # refits' spread that rows measured tenths of a pixel apart fall either
+    # side of (in two pieces it takes row 27, 3.0 px off, and row 28, 1.5 px)
+    with monkeypatch.context() as m:
+        m.setattr(underwater_orient, "confirm_placement", lambda dets, p=None: 0)
+        m.setitem(T.CHUNK_MIN_FRAMES, "water", 10**6)
+        one_track = track_frames(iter(frames), bg, cam)
+        m.setitem(T.CHUNK_MIN_FRAMES, "water", 10)
+        two_tracks = track_frames(iter(frames), bg, cam)
+    n1, h1, t1, _ = second_piece(one_track)
+    n2, h2, t2, _ = second_piece(two_tracks)
     assert n1 >= 5 and n2 >= n1
     assert h2 < h1 + 0.2 and t2 < t1 + 0.2
 

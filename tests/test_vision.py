@@ -327,6 +327,40 @@ def test_an_ok_row_off_the_tracks_motion_is_off_track():
     assert confirm_motion(last) == 0 and last[29][1].ok
 
 
+def test_two_equally_good_refits_apart_leave_the_placement_open():
+    # oracle: the rule of docs/tracking.md (under water, step 6) on hand-made
+    # refits and detections: refits at the known length settled 4 px apart
+    # with rms within 10 % of each other are 4 px apart; 20 % apart in rms,
+    # or a single refit, are not (0); a whole body ok row 3 px apart becomes
+    # length_mismatch with its numbers kept, one 2 px apart stays ok (under
+    # the 2.5 px of the rule), and a row already not ok keeps its reason
+    from types import SimpleNamespace
+
+    from pipeline.vision.body import Detection
+    from pipeline.vision.underwater_fit import _ends_apart
+    from pipeline.vision.underwater_orient import confirm_placement
+    from pipeline.vision.underwater_params import PARAMS
+
+    def refit(s_t, rms):
+        return {"s_t": s_t, "fit": SimpleNamespace(rms=rms)}
+
+    assert _ends_apart([refit(10.0, 1.0), refit(14.0, 1.05)], PARAMS) == 4.0
+    assert _ends_apart([refit(10.0, 1.05), refit(14.0, 1.0)], PARAMS) == 4.0
+    assert _ends_apart([refit(10.0, 1.0), refit(14.0, 1.2)], PARAMS) == 0.0
+    assert _ends_apart([refit(10.0, 1.0)], PARAMS) == 0.0
+
+    def row(apart, ok=True, reason=""):
+        return Detection(head_px=np.array([300.0, 40.0]), tail_px=np.array([50.0, 40.0]), ok=ok,
+                         reason=reason, cg_from="ends", ends_apart=apart)
+
+    dets = [(0, row(3.0)), (1, row(2.0)), (2, row(5.0, False, "off_track"))]
+    assert confirm_placement(dets) == 1
+    d = dets[0][1]
+    assert (d.ok, d.reason, d.cg_from) == (False, "length_mismatch", "ends")
+    np.testing.assert_array_equal(d.head_px, [300.0, 40.0])
+    assert dets[1][1].ok and dets[2][1].reason == "off_track"
+
+
 def test_tracking_does_not_depend_on_opencvs_thread_count():
     # oracle: the same frames (the under-water window, every 5th, as the run
     # samples it) tracked with OpenCV set to 1 and to 4 worker

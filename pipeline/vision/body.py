@@ -88,6 +88,7 @@ class Detection:
     support: float = float("nan")  # share of the body's edge columns on the fitted silhouette
     stern_face: bool = False       # under water: the tail placed on the measured stern face
     width_amp: float = float("nan")  # under water: fitted edge widths / the known profile's
+    ends_apart: float = 0.0        # under water: two equally good refits at the known length, px apart
 
 
 @dataclass

@@ -43,6 +43,22 @@ def seen(s, colv, s0, inward, p: UnderwaterParams = PARAMS) -> bool:
     return bool(near.any() and colv[near].all()) and s[0] <= s0 <= s[-1]
 
 
+def _ends_apart(cands: list, p: UnderwaterParams) -> float:
+    """How far apart [px] two refits at the known length settle when neither fits
+    clearly better (rms within ``refit_margin``), else 0.
+
+    Started from either end of a fit too long, the two refits agree where the
+    edges hold the silhouette in one place; apart, with fits as good, the
+    edges cannot tell which end is right.
+    """
+    if len(cands) < 2:
+        return 0.0
+    r = sorted(cand["fit"].rms for cand in cands)
+    if not r[1] < p.refit_margin * r[0]:
+        return 0.0
+    return float(abs(cands[0]["s_t"] - cands[1]["s_t"]))
+
+
 class SilhouetteFit:
     """Pass 2 on one frame: strips of the smoothed image of an
     :class:`~pipeline.vision.underwater_frame.UnderwaterFrame`."""
@@ -70,13 +86,15 @@ class SilhouetteFit:
             # on the edges sampled for its own extent (the columns of the
             # long fit would count the trail as body for both), and keep
             # the better fit
-            best = None
-            for s0 in (st["s_t"], st["s_t"] + (st["scale"] - 1.0) * L):
-                cand = self.iterate(frame, st["c"], st["e"], s0, 1.0, p.refit_iter, fix=True)
-                if cand is not None and (best is None or cand["fit"].rms < best["fit"].rms):
-                    best = cand
-            if best is not None:
-                st = best
+            cands = [self.iterate(frame, st["c"], st["e"], s0, 1.0, p.refit_iter, fix=True)
+                     for s0 in (st["s_t"], st["s_t"] + (st["scale"] - 1.0) * L)]
+            cands = [cand for cand in cands if cand is not None]
+            if cands:
+                st = min(cands, key=lambda cand: cand["fit"].rms)   # the first of equal fits
+            ends_apart = _ends_apart(cands, p)
+        else:
+            ends_apart = 0.0
+        st["fit"].ends_apart = ends_apart
         s_t, scale = self._stern_rules(frame, st)
         self._support(st, s_t, scale)
         return Silhouette(st["c"], s_t, scale, st["e"], st["fit"], st["s"], st["colv_end"])

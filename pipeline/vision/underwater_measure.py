@@ -200,6 +200,7 @@ class FrameMeasurer:
         det.length_px = float(o.scale * L)
         det.stern_face = bool(np.isfinite(fit.face_off))
         det.width_amp = float(fit.amp)
+        det.ends_apart = float(fit.ends_apart)
         det.support = fit.support
         # the stern face placed the tail and the nose lies the known length
         # from it: two cues agree, whatever bubbles hide of the stern cone

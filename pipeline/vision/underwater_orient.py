@@ -289,10 +289,34 @@ def confirm_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
     return len(off)
 
 
+def confirm_placement(dets: list, p: UnderwaterParams = PARAMS) -> int:
+    """Withhold ``ok`` from a whole body whose placement along its axis the edges leave open.
+
+    Where the free fit came out longer or shorter than the known length, the
+    silhouette is refitted at the known length from either end
+    (:meth:`~pipeline.vision.underwater_fit.SilhouetteFit.refine`). Two refits
+    that settle more than ``refit_apart_px`` apart with rms values within
+    ``refit_margin`` of each other (``Detection.ends_apart``) are two
+    placements the edges cannot choose between: the row becomes
+    ``length_mismatch`` (``ok = 0``, its numbers kept). A track-level rule, so
+    that the tracking itself runs as before (such a row still seeds the next
+    prediction). ``dets`` is changed in place; returns the number of rows
+    changed.
+    """
+    n = 0
+    for _, d in dets:
+        if d.ok and d.ends_apart > p.refit_apart_px:
+            d.ok, d.reason = False, "length_mismatch"
+            n += 1
+    return n
+
+
 def finish_track(dets: list, length_px: float, p: UnderwaterParams = PARAMS) -> None:
     """The track-level rules of an under-water track, in place: the orientation of
     its runs by their motion, the tail check of the ok rows (:func:`confirm_stern`),
-    then the check of their positions against the motion (:func:`confirm_motion`)."""
+    the placement check (:func:`confirm_placement`), then the check of their
+    positions against the motion (:func:`confirm_motion`)."""
     orient_by_motion(dets, p)
     confirm_stern(dets, length_px, p)
+    confirm_placement(dets, p)
     confirm_motion(dets, p)

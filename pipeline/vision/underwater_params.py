@@ -112,6 +112,8 @@ class UnderwaterParams:
     amp_ref_rows: int = 5               # ok rows with a stern face needed for that reference
     amp_spread: float = 2.0             # or this many of their robust spreads, the larger
     ok_length_px: float = 3.0           # an ok row's length within this of the known (and length_tol)
+    refit_apart_px: float = 2.5         # two refits at the known length settled further apart ...
+    refit_margin: float = 1.1           # ... with rms within this ratio: which end is right is unknown
     # 7-8. tracking in time
     plausible_L: float = 0.06           # both ends within this share of L of the prediction
     gate_slack_L: float = 0.1           # a search placement further off by more is not refined
