@@ -325,6 +325,16 @@ def test_an_ok_row_off_the_tracks_motion_is_off_track():
     # the last row has no row after it: an extrapolation, not judged
     last = track({29: 6.0})
     assert confirm_motion(last) == 0 and last[29][1].ok
+    # a lone ok row (frames 8-22 not measured but for 15: 2 measured rows,
+    # 7 and 23, within 8 frames of it, under the 4 needed) is off_track,
+    # on the motion: nothing confirms it; rows 7 and 23, with 8 measured rows
+    # about them, stay ok
+    lone = track({})
+    for k in set(range(8, 23)) - {15}:
+        lone[k] = (k, Detection())
+    assert confirm_motion(lone) == 1
+    assert [k for k, d in lone if d.reason == "off_track"] == [15]
+    assert lone[7][1].ok and lone[23][1].ok
 
 
 def test_two_equally_good_refits_apart_leave_the_placement_open():

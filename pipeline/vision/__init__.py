@@ -32,8 +32,10 @@ Library API
     (:mod:`pipeline.vision.underwater`); there ``reason`` may also be
     ``no_support``, ``too_little_visible``, ``end_hidden`` (the whole body
     in view, one end's outline hidden: numbers from the other end) or
-    ``off_track`` (both ends measured, the mid-point off the track's motion:
-    numbers kept).
+    ``off_track`` (both ends measured, the mid-point off the track's motion
+    or too few measured rows about it to confirm it: numbers kept), and
+    ``length_mismatch`` also where two refits at the known length settle
+    apart, fitting as well (numbers kept).
     ``df.attrs``: ``frames_decoded``, ``frames_in_header``, ``fps_file``,
     ``every``, ``medium``, ``warnings`` (fps disagreement, truncation).
 ``track_frames(frames, background, camera, parallel=True)``

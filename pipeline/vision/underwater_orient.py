@@ -255,8 +255,11 @@ def confirm_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
     quadratic in time (:func:`smooth_mid`); where the row's mid-point lies
     off it by more than ``off_track_px`` and ``off_track_spread`` times the
     fit's robust scale and ``sqrt(1 + leverage)``, the row becomes
-    ``off_track`` (``ok = 0``, its numbers kept). Measured on tuning clips
-    (docs/tracking.md, method step 10). All rows are judged on the track as
+    ``off_track`` (``ok = 0``, its numbers kept). So does an ok row with
+    fewer than ``motion_min_rows`` measured rows within ``motion_window``
+    sampling steps of it (the step of the sampled frames, measured or not):
+    no track confirms it. Measured on tuning clips (docs/tracking.md,
+    method step 10). All rows are judged on the track as
     it was measured; ``dets`` is changed in place; returns the number of
     rows changed.
     """
@@ -267,9 +270,17 @@ def confirm_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
     mid = np.array([0.5 * (dets[i][1].head_px + dets[i][1].tail_px) for i in rows])
     step = float(np.median(np.diff(k))) if len(k) > 1 else 1.0
     reach = p.motion_window * max(step, 1.0)
+    # the sampling step itself (every sampled frame, measured or not)
+    k_all = np.array([kk for kk, _ in dets], float)
+    sampled = float(np.median(np.diff(k_all))) if len(k_all) > 1 else 1.0
     off = []
     for j, i in enumerate(rows):
         if not dets[i][1].ok:
+            continue
+        if np.count_nonzero(np.abs(k - k[j]) <= p.motion_window * max(sampled, 1.0)) - 1 \
+                < p.motion_min_rows:
+            # too few measured rows about it: no track confirms it
+            off.append(i)
             continue
         near = np.abs(k - k[j]) <= reach
         near[j] = False
