@@ -283,8 +283,7 @@ def _ransac_line(s, dd, strength, sel, p: UnderwaterParams):
     or None.
     """
     idx = np.flatnonzero(sel)
-    rng = np.random.default_rng(0)
-    ij = np.array([rng.choice(idx, 2, replace=False) for _ in range(p.ransac_tries)])
+    ij = idx[_ransac_draws(idx.size, p.ransac_tries)]
     i, j = ij[:, 0], ij[:, 1]
     use = np.abs(s[j] - s[i]) >= p.ransac_span * idx.size
     if not use.any():
@@ -297,6 +296,23 @@ def _ransac_line(s, dd, strength, sel, p: UnderwaterParams):
     sup = (inl * ws[None, :]).sum(axis=1)
     k = int(np.argmax(sup))     # the first of equal supports, as the loop kept
     return float(aa[k]), float(bb[k])
+
+
+_DRAWS: dict = {}
+
+
+def _ransac_draws(n: int, tries: int) -> np.ndarray:
+    """The RANSAC draws ``(tries, 2)`` of two distinct positions out of ``n``.
+
+    Drawn as ever (a generator seeded 0, one ``choice`` of two per try), so
+    they depend on ``n`` only and are kept per ``n``: the same draws without
+    drawing them in every strip (a sixth of a tracked frame's time).
+    """
+    key = (n, tries)
+    if key not in _DRAWS:
+        rng = np.random.default_rng(0)
+        _DRAWS[key] = np.array([rng.choice(n, 2, replace=False) for _ in range(tries)])
+    return _DRAWS[key]
 
 
 def template_search(body: BodyModel, Gr: np.ndarray, tg0: float, s: np.ndarray,
