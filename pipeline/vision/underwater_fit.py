@@ -47,9 +47,9 @@ def _ends_apart(cands: list, p: UnderwaterParams) -> float:
     """How far apart [px] two refits at the known length settle when neither fits
     clearly better (rms within ``refit_margin``), else 0.
 
-    Started from either end of a fit too long, the two refits agree where the
-    edges hold the silhouette in one place; apart, with fits as good, the
-    edges cannot tell which end is right.
+    Started from either end of a fit off the known length, the two refits
+    agree where the edges hold the silhouette in one place; apart, with fits
+    as good, the edges cannot tell which end is right.
     """
     if len(cands) < 2:
         return 0.0
