@@ -338,7 +338,7 @@ def test_an_ok_row_off_the_tracks_motion_is_off_track():
 
 
 def test_two_equally_good_refits_apart_leave_the_placement_open():
-    # oracle: the rule of docs/tracking.md (under water, step 6) on hand-made
+    # oracle: the rule of docs/tracking.md (under water, step 8) on hand-made
     # refits and detections: refits at the known length settled 4 px apart
     # with rms within 10 % of each other are 4 px apart; 20 % apart in rms,
     # or a single refit, are not (0); a whole body ok row 3 px apart becomes
@@ -369,6 +369,21 @@ def test_two_equally_good_refits_apart_leave_the_placement_open():
     assert (d.ok, d.reason, d.cg_from) == (False, "length_mismatch", "ends")
     np.testing.assert_array_equal(d.head_px, [300.0, 40.0])
     assert dets[1][1].ok and dets[2][1].reason == "off_track"
+
+
+def test_ransac_draws_kept_per_count_are_those_drawn_in_each_strip():
+    # oracle: the draws as the RANSAC line drew them in every strip (a
+    # generator seeded 0, one choice of two distinct columns per try) for
+    # column sets of several sizes; the kept draws must be the same, so that
+    # keeping them changes no row
+    from pipeline.vision.underwater_search import _ransac_draws
+
+    for n in (2, 3, 17, 64, 311):
+        idx = np.sort(np.random.default_rng(n).choice(1000, n, replace=False))
+        rng = np.random.default_rng(0)
+        drawn = np.array([rng.choice(idx, 2, replace=False) for _ in range(60)])
+        np.testing.assert_array_equal(idx[_ransac_draws(n, 60)], drawn)
+        assert _ransac_draws(n, 60) is _ransac_draws(n, 60)
 
 
 def test_tracking_does_not_depend_on_opencvs_thread_count():

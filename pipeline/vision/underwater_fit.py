@@ -160,13 +160,16 @@ class SilhouetteFit:
         return s_t, scale
 
     def _support(self, st, s_t, scale) -> None:
-        """``fit.match``, ``fit.support``, ``fit.sup_tail``, ``fit.sup_head`` of the final placement.
+        """``fit.match``, ``fit.support``, ``fit.contrast``, ``fit.sup_tail``, ``fit.sup_head``
+        of the final placement.
 
         match: the share of the shaped-end columns in view (ogive, stern
         cone) whose two edges lie on the fitted profile (orientation
         evidence); support: the share of the body columns in view whose edge
         lies on the fitted silhouette (the better side: one side may show no
-        contrast); each shaped end on its own (an end placed on the cylinder
+        contrast); contrast: the supporting edges' median change over the
+        strip's mean change beyond the edge windows (NaN without room to
+        judge); each shaped end on its own (an end placed on the cylinder
         finds edges at the full radius, not on its narrowing profile).
         """
         p = self.p

@@ -258,10 +258,10 @@ def confirm_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
     ``off_track`` (``ok = 0``, its numbers kept). So does an ok row with
     fewer than ``motion_min_rows`` measured rows within ``motion_window``
     sampling steps of it (the step of the sampled frames, measured or not):
-    no track confirms it. Measured on tuning clips (docs/tracking.md,
-    method step 10). All rows are judged on the track as
-    it was measured; ``dets`` is changed in place; returns the number of
-    rows changed.
+    no track confirms it. A track of ``motion_min_rows`` measured rows or
+    fewer is not judged at all. Measured on tuning clips (docs/tracking.md,
+    method step 10). All rows are judged on the track as it was measured;
+    ``dets`` is changed in place; returns the number of rows changed.
     """
     rows = [i for i, (_, d) in enumerate(dets) if d.head_px is not None and d.cg_from]
     if len(rows) <= p.motion_min_rows:
@@ -270,7 +270,9 @@ def confirm_motion(dets: list, p: UnderwaterParams = PARAMS) -> int:
     mid = np.array([0.5 * (dets[i][1].head_px + dets[i][1].tail_px) for i in rows])
     step = float(np.median(np.diff(k))) if len(k) > 1 else 1.0
     reach = p.motion_window * max(step, 1.0)
-    # the sampling step itself (every sampled frame, measured or not)
+    # the lone-row test counts in sampling steps (every sampled frame,
+    # measured or not): the gaps between measured rows, which ``reach``
+    # follows, widen where the track is found only now and then
     k_all = np.array([kk for kk, _ in dets], float)
     sampled = float(np.median(np.diff(k_all))) if len(k_all) > 1 else 1.0
     off = []

@@ -311,7 +311,9 @@ def _ransac_draws(n: int, tries: int) -> np.ndarray:
     key = (n, tries)
     if key not in _DRAWS:
         rng = np.random.default_rng(0)
-        _DRAWS[key] = np.array([rng.choice(n, 2, replace=False) for _ in range(tries)])
+        draws = np.array([rng.choice(n, 2, replace=False) for _ in range(tries)])
+        draws.flags.writeable = False     # shared by every strip of that count
+        _DRAWS[key] = draws
     return _DRAWS[key]
 
 
